@@ -1,0 +1,1 @@
+"""C code generation from the CasADi graph, the manifest, and compilation with the runtime."""

@@ -1,0 +1,1 @@
+"""Symbolic derivation (CasADi and SymPy): Hamiltonian model, T(x), Q and the control laws."""

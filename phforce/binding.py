@@ -1,0 +1,174 @@
+"""A thin ctypes binding of the compiled controller (generated robot + C runtime, runtime/phforce.h).
+
+The binding allocates the controller object and its work buffer once; each call passes NumPy
+buffers straight to C.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+
+import numpy as np
+
+from phforce.errors import PhforceError
+
+_DP = ctypes.POINTER(ctypes.c_double)
+_FN = ctypes.c_void_p
+
+STATUS = {0: "PHF_OK", -1: "PHF_ERR_ARG", -2: "PHF_ERR_WORK", -3: "PHF_ERR_NONFINITE",
+          -4: "PHF_ERR_EVAL"}
+
+
+class _Model(ctypes.Structure):
+    _fields_ = [
+        ("name", ctypes.c_char_p),
+        ("n", ctypes.c_int),
+        ("m", ctypes.c_int),
+        ("n_params", ctypes.c_int),
+        ("law", _FN),
+        ("law_standard", _FN),
+        ("terms", _FN),
+        ("sz_arg", ctypes.c_size_t),
+        ("sz_res", ctypes.c_size_t),
+        ("sz_iw", ctypes.c_size_t),
+        ("sz_w", ctypes.c_size_t),
+        ("default_params", _DP),
+        ("period_s", ctypes.c_double),
+        ("fdot_cutoff_hz", ctypes.c_double),
+    ]
+
+
+def _ptr(a: np.ndarray) -> ctypes._Pointer:
+    return a.ctypes.data_as(_DP)
+
+
+class CController:
+    """A compiled controller: ``mode`` is ``"robust"`` (eqs 27-34) or ``"standard"`` (eq 16)."""
+
+    def __init__(self, lib_path: Path, robot: str, mode: str = "robust") -> None:
+        if mode not in ("robust", "standard"):
+            raise PhforceError(f"unknown controller mode {mode!r} (robust or standard)")
+        self.lib = ctypes.CDLL(str(lib_path))
+        get_model = getattr(self.lib, f"{robot}_model")
+        get_model.restype = ctypes.POINTER(_Model)
+        self._model_ptr = get_model()
+        model = self._model_ptr.contents
+        self.robot = model.name.decode()
+        self.n, self.m, self.n_params = model.n, model.m, model.n_params
+        self.period_s = model.period_s
+        self.default_params = np.array(model.default_params[: self.n_params])
+        L = self.lib
+        L.phf_controller_size.restype = ctypes.c_size_t
+        L.phf_work_size.restype = ctypes.c_size_t
+        L.phf_work_size.argtypes = [ctypes.c_void_p]
+        L.phf_init.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p,
+                               ctypes.c_size_t]
+        L.phf_step.argtypes = [ctypes.c_void_p, _DP, _DP, _DP, ctypes.c_double, _DP]
+        L.phf_law.argtypes = [ctypes.c_void_p, _DP, _DP, _DP, _DP, _DP, _DP, _DP]
+        L.phf_law_standard.argtypes = [ctypes.c_void_p, _DP, _DP, _DP, _DP]
+        L.phf_terms.argtypes = [ctypes.c_void_p, _DP, _DP, _DP, _DP, _DP, _DP, _DP, _DP, _DP]
+        L.phf_set_params.argtypes = [ctypes.c_void_p, _DP]
+        L.phf_set_fdot_cutoff.argtypes = [ctypes.c_void_p, ctypes.c_double]
+        L.phf_reset.argtypes = [ctypes.c_void_p]
+        L.phf_sigma.argtypes = [ctypes.c_void_p]
+        L.phf_sigma.restype = _DP
+        L.phf_fdot.argtypes = [ctypes.c_void_p]
+        L.phf_fdot.restype = _DP
+        self._ctrl = ctypes.create_string_buffer(L.phf_controller_size())
+        work_bytes = L.phf_work_size(ctypes.cast(self._model_ptr, ctypes.c_void_p))
+        self._work = np.zeros(max(1, -(-work_bytes // 8)), dtype=np.float64)
+        self._check(
+            L.phf_init(self._ctrl, ctypes.cast(self._model_ptr, ctypes.c_void_p),
+                       0 if mode == "robust" else 1, self._work.ctypes.data, work_bytes),
+            "phf_init",
+        )
+        self.mode = mode
+        n, m = self.n, self.m
+        self._tau = np.zeros(n)
+        self._sdot = np.zeros(m)
+
+    @staticmethod
+    def _check(status: int, what: str) -> None:
+        if status != 0:
+            raise PhforceError(f"{what} returned {STATUS.get(status, status)}")
+
+    @staticmethod
+    def _vec(v: object, size: int) -> np.ndarray:
+        a = np.ascontiguousarray(v, dtype=np.float64).reshape(-1)
+        if a.size != size:
+            raise PhforceError(f"expected {size} values, got {a.size}")
+        return a
+
+    def set_params(self, params: np.ndarray) -> None:
+        """Set [kf, ks, kpi, ksigma, f*, s*]."""
+        self._check(self.lib.phf_set_params(self._ctrl, _ptr(self._vec(params, self.n_params))),
+                    "phf_set_params")
+
+    def set_fdot_cutoff(self, cutoff_hz: float) -> None:
+        """Set the low-pass cutoff of the secant force-rate estimate."""
+        self._check(self.lib.phf_set_fdot_cutoff(self._ctrl, float(cutoff_hz)),
+                    "phf_set_fdot_cutoff")
+
+    def reset(self) -> None:
+        """Reset sigma and the estimator."""
+        self._check(self.lib.phf_reset(self._ctrl), "phf_reset")
+
+    def step(self, q: np.ndarray, qdot: np.ndarray, f: np.ndarray, dt: float) -> np.ndarray:
+        """One servo step (phf_step): returns tau; sigma and the estimator advance."""
+        n, m = self.n, self.m
+        status = self.lib.phf_step(self._ctrl, _ptr(self._vec(q, n)), _ptr(self._vec(qdot, n)),
+                                   _ptr(self._vec(f, m)), float(dt), _ptr(self._tau))
+        self._check(status, "phf_step")
+        return self._tau.copy()
+
+    def step_status(
+        self, q: np.ndarray, qdot: np.ndarray, f: np.ndarray, dt: float
+    ) -> tuple[int, np.ndarray]:
+        """Like :meth:`step` but returns (status, tau) instead of raising."""
+        n, m = self.n, self.m
+        status = self.lib.phf_step(self._ctrl, _ptr(self._vec(q, n)), _ptr(self._vec(qdot, n)),
+                                   _ptr(self._vec(f, m)), float(dt), _ptr(self._tau))
+        return int(status), self._tau.copy()
+
+    def law(
+        self, q: np.ndarray, qdot: np.ndarray, f: np.ndarray, fdot: np.ndarray, sigma: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Pure robust law: (tau, sigma_dot)."""
+        n, m = self.n, self.m
+        status = self.lib.phf_law(self._ctrl, _ptr(self._vec(q, n)), _ptr(self._vec(qdot, n)),
+                                  _ptr(self._vec(f, m)), _ptr(self._vec(fdot, m)),
+                                  _ptr(self._vec(sigma, m)), _ptr(self._tau), _ptr(self._sdot))
+        self._check(status, "phf_law")
+        return self._tau.copy(), self._sdot.copy()
+
+    def law_standard(self, q: np.ndarray, qdot: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """Pure standard law: tau."""
+        n, m = self.n, self.m
+        status = self.lib.phf_law_standard(self._ctrl, _ptr(self._vec(q, n)),
+                                           _ptr(self._vec(qdot, n)), _ptr(self._vec(f, m)),
+                                           _ptr(self._tau))
+        self._check(status, "phf_law_standard")
+        return self._tau.copy()
+
+    def terms(self, q: np.ndarray, qdot: np.ndarray) -> dict[str, np.ndarray]:
+        """x, J, M, T, pi, C_skew, C_sym from the compiled model (matrices as n x n arrays)."""
+        n = self.n
+        out = {k: np.zeros(n) for k in ("x", "pi")}
+        out.update({k: np.zeros((n, n), order="F") for k in ("J", "M", "T", "C_skew", "C_sym")})
+        status = self.lib.phf_terms(
+            self._ctrl, _ptr(self._vec(q, n)), _ptr(self._vec(qdot, n)),
+            *(out[k].ctypes.data_as(_DP) for k in ("x", "J", "M", "T", "pi", "C_skew", "C_sym")),
+        )
+        self._check(status, "phf_terms")
+        return {k: np.ascontiguousarray(v) for k, v in out.items()}
+
+    @property
+    def sigma(self) -> np.ndarray:
+        """The integral state sigma."""
+        return np.ctypeslib.as_array(self.lib.phf_sigma(self._ctrl), shape=(self.m,)).copy()
+
+    @property
+    def fdot(self) -> np.ndarray:
+        """The current force-rate estimate."""
+        return np.ctypeslib.as_array(self.lib.phf_fdot(self._ctrl), shape=(self.m,)).copy()

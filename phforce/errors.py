@@ -1,0 +1,30 @@
+"""Exception types of phforce. Every user-facing failure is one of these."""
+
+from __future__ import annotations
+
+
+class PhforceError(Exception):
+    """Base class of every error phforce reports to a user (exit code 2 on the command line)."""
+
+
+class SpecError(PhforceError):
+    """A robot spec is invalid. ``field`` names the offending key (dotted path)."""
+
+    def __init__(self, field: str, message: str, spec_path: str | None = None) -> None:
+        self.field = field
+        self.message = message
+        self.spec_path = spec_path
+        where = f"{spec_path}: " if spec_path else ""
+        super().__init__(f"{where}spec field '{field}': {message}")
+
+
+class BuildError(PhforceError):
+    """The C compiler or the code generator failed."""
+
+
+class ModelMismatchError(PhforceError):
+    """Two models of the same robot (derived, Pinocchio, MuJoCo) disagree."""
+
+
+class CheckFailed(PhforceError):
+    """A numerical or symbolic check did not meet its tolerance."""
