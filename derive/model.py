@@ -7,6 +7,7 @@ environment, seen by the controller only through the measured force f = dV/dr' (
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import casadi as cs
@@ -33,8 +34,10 @@ def build_rigid_body_model(spec: RobotSpec) -> RigidBodyModel:
     """Build M(q) and the tool position for ``spec`` with adam-robotics (CasADi backend)."""
     from adam.casadi import KinDynComputations
 
+    # urdfdom (under adam) warns about the MuJoCo extension block; it is not part of the model
+    urdf_text = re.sub(r"<mujoco>.*?</mujoco>", "", spec.urdf.read_text(), flags=re.S)
     try:
-        kd = KinDynComputations(str(spec.urdf), list(spec.joints))
+        kd = KinDynComputations(urdf_text, list(spec.joints))
     except Exception as exc:  # adam raises a variety of parse errors
         raise SpecError("urdf", f"adam-robotics cannot load the URDF: {exc}", str(spec.path)) from None
     n = spec.n

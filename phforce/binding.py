@@ -49,6 +49,7 @@ class CController:
     def __init__(self, lib_path: Path, robot: str, mode: str = "robust") -> None:
         if mode not in ("robust", "standard"):
             raise PhforceError(f"unknown controller mode {mode!r} (robust or standard)")
+        self.lib_path = Path(lib_path)
         self.lib = ctypes.CDLL(str(lib_path))
         get_model = getattr(self.lib, f"{robot}_model")
         get_model.restype = ctypes.POINTER(_Model)

@@ -1,0 +1,265 @@
+"""The built-in demo: the paper's planar elbow from spec to verified C in closed loop in MuJoCo.
+
+Stages: derive, emit and compile the controller; compare the emitted C with generated/; check the
+compiled laws against the NumPy reference and the passivity proof numerically (and, for the
+planar model, symbolically); check MuJoCo's model against Pinocchio's; simulate the standard and
+the robust law with the calibration error and a push; report, plot and optionally write JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.table import Table
+
+from phforce.binding import CController
+from phforce.errors import PhforceError
+from phforce.paths import generated_dir
+from phforce.pipeline import build_robot, differing_files
+from phforce.plant import Plant, SimResult, check_model_consistency, simulate
+from phforce.proofcheck import run_checks
+from phforce.reference import Reference
+from phforce.spec import RobotSpec, load_spec
+
+
+@dataclass(frozen=True)
+class RunMetrics:
+    """Figures of one closed-loop run (servo-rate samples)."""
+
+    force_error_final_N: float
+    angle_error_final_deg: float
+    recovery_time_s: float | None
+    max_force_error_after_push_N: float
+
+    def as_dict(self) -> dict[str, float | None]:
+        """JSON-ready form."""
+        return dict(self.__dict__)
+
+
+def force_error(spec: RobotSpec, sim: SimResult) -> np.ndarray:
+    """|f - f*| at every servo sample (first constrained direction's norm over m)."""
+    return np.linalg.norm(sim.f - np.array(spec.f_star), axis=1)
+
+
+def angle_error_deg(spec: RobotSpec, sim: SimResult) -> np.ndarray:
+    """|s - s*| in degrees, wrapped to (-180, 180]."""
+    ds = sim.x[:, spec.m :] - np.array(spec.s_star)
+    ds = (ds + math.pi) % (2 * math.pi) - math.pi
+    return np.degrees(np.linalg.norm(ds, axis=1))
+
+
+def run_metrics(spec: RobotSpec, sim: SimResult, band: float = 0.01) -> RunMetrics:
+    """Final errors (mean over the last second) and the recovery time after the push.
+
+    The recovery time runs from the start of the push until |f - f*| stays within ``band`` f*
+    for the rest of the run; None when it never settles.
+    """
+    err = force_error(spec, sim)
+    ang = angle_error_deg(spec, sim)
+    last = sim.t >= sim.t[-1] - 1.0
+    after = sim.t >= sim.push_time_s
+    threshold = band * float(np.linalg.norm(spec.f_star))
+    outside = np.nonzero(after & (err > threshold))[0]
+    if outside.size == 0:
+        recovery: float | None = 0.0
+    elif outside[-1] == len(err) - 1:
+        recovery = None
+    else:
+        recovery = float(sim.t[outside[-1] + 1] - sim.push_time_s)
+    return RunMetrics(
+        force_error_final_N=float(err[last].mean()),
+        angle_error_final_deg=float(ang[last].mean()),
+        recovery_time_s=recovery,
+        max_force_error_after_push_N=float(err[after].max()) if after.any() else 0.0,
+    )
+
+
+def target_configuration(spec: RobotSpec, ref: Reference) -> np.ndarray:
+    """q at the target x* = [L0 + f*/k; s*]: zero initial force and angle errors (section V)."""
+    env = spec.environment
+    if env is None:
+        raise PhforceError(f"spec {spec.name} has no [environment]; the demo needs one")
+    r_star = env.rest_length + np.array(spec.f_star) / env.stiffness
+    return ref.inverse_task(np.concatenate([r_star, spec.s_star]), np.array(spec.q_seed))
+
+
+def simulate_law(
+    spec: RobotSpec, lib: Path, mode: str, q0: np.ndarray, progress: Progress | None = None
+) -> SimResult:
+    """Closed loop in MuJoCo with the compiled ``mode`` law at the servo period."""
+    sim_spec = spec.simulation
+    if sim_spec is None:
+        raise PhforceError(f"spec {spec.name} has no [simulation]; the demo needs one")
+    ctrl = CController(lib, spec.name, mode)
+    plant = Plant(spec)
+    period = spec.period_s
+
+    def controller(t: float, q: np.ndarray, qdot: np.ndarray, f: np.ndarray) -> np.ndarray:
+        return ctrl.step(q, qdot, f, period)
+
+    task = None
+    if progress is not None:
+        task = progress.add_task(f"MuJoCo, {mode} law ({sim_spec.duration_s:g} s)", total=1.0)
+
+    def tick(fraction: float) -> None:
+        if progress is not None and task is not None:
+            progress.update(task, completed=fraction)
+
+    return simulate(plant, controller, q0, sim_spec.duration_s, period, progress=tick)
+
+
+def plot_force_error(spec: RobotSpec, runs: dict[str, SimResult], path: Path) -> None:
+    """Fig. 4 of the paper: |f - f*| against time, standard (top) and robust (bottom)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    band = 0.01 * float(np.linalg.norm(spec.f_star))
+    for ax, (mode, sim) in zip(axes[:2], runs.items(), strict=True):
+        ax.plot(sim.t, force_error(spec, sim), lw=1.0, color="C0" if mode == "standard" else "C3")
+        ax.axhline(band, color="k", ls=":", lw=0.8, label="1 % of f*")
+        ax.axvspan(sim.push_time_s, sim.push_end_s, color="0.85", label="push")
+        ax.set_yscale("log")
+        ax.set_ylabel("|f - f*| (N)")
+        ax.set_title(f"{mode} energy shaping" + (" (eq 16)" if mode == "standard" else
+                                                  " with integral action (eqs 31-34)"))
+        ax.legend(loc="upper right", fontsize=8)
+    for mode, sim in runs.items():
+        axes[2].plot(sim.t, angle_error_deg(spec, sim), lw=1.0, label=mode)
+    axes[2].set_ylabel("|s - s*| (deg)")
+    axes[2].set_xlabel("time (s)")
+    axes[2].legend(loc="upper right", fontsize=8)
+    axes[2].set_yscale("log")
+    fig.suptitle(f"{spec.name}: calibration error d = {spec.simulation.force_offset} N, "
+                 f"servo period {spec.period_s * 1e3:g} ms (C backend, MuJoCo)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def run_demo(
+    robot: str, out_dir: Path, json_path: Path | None, samples: int, console: Console
+) -> bool:
+    """Run the demo; print the table; return True when every goal is met."""
+    t_start = time.perf_counter()
+    spec = load_spec(robot)
+    console.rule(f"phforce demo: {spec.name}")
+    build = build_robot(spec, out_dir, lambda m: console.print(f"[dim]·[/dim] {m}"))
+    shipped = generated_dir() / spec.name
+    diff = differing_files(build.gen_dir, shipped) if shipped.is_dir() else ["(missing)"]
+    console.print(
+        f"[dim]·[/dim] emitted C {'matches' if not diff else 'DIFFERS from'} {shipped}"
+        + (f": {', '.join(diff)}" if diff else "")
+    )
+
+    ref = Reference(spec)
+    ctrl = CController(build.library, spec.name, "robust")
+    with Progress(TextColumn("{task.description}"), BarColumn(), TimeRemainingColumn(),
+                  console=console, transient=True) as progress:
+        task = progress.add_task(f"proof checks on {samples} states", total=samples)
+        checks = run_checks(spec, ctrl, ref, samples=samples,
+                            progress=lambda i: progress.update(task, completed=i))
+    console.print(f"[dim]·[/dim] numerical checks done on {samples} states")
+
+    symbolic: dict[str, bool] = {}
+    if spec.n == 2:
+        from phforce.derive.symbolic import prove_planar_identities
+
+        t0 = time.perf_counter()
+        symbolic = {p.name: p.proven for p in prove_planar_identities()}
+        console.print(f"[dim]·[/dim] SymPy identities ({time.perf_counter() - t0:.1f} s): "
+                      + ", ".join(f"{k} {'proven' if v else 'NOT proven'}"
+                                  for k, v in symbolic.items()))
+
+    consistency = check_model_consistency(spec, Plant(spec))
+    console.print("[dim]·[/dim] MuJoCo model matches Pinocchio: "
+                  + ", ".join(f"{k} {v:.1e}" for k, v in consistency.items()))
+
+    q0 = target_configuration(spec, ref)
+    runs: dict[str, SimResult] = {}
+    with Progress(TextColumn("{task.description}"), BarColumn(), TimeRemainingColumn(),
+                  console=console, transient=True) as progress:
+        for mode in ("standard", "robust"):
+            runs[mode] = simulate_law(spec, build.library, mode, q0, progress)
+    metrics = {mode: run_metrics(spec, sim) for mode, sim in runs.items()}
+    plot_path = out_dir / f"{spec.name}_force_error.png"
+    plot_force_error(spec, runs, plot_path)
+
+    f_star = float(np.linalg.norm(spec.f_star))
+    std, rob = metrics["standard"], metrics["robust"]
+    ratio = std.force_error_final_N / max(rob.force_error_final_N, 1e-300)
+    goals = {
+        "C vs NumPy <= 1e-8": checks["c_vs_numpy"].passed,
+        "proof checks within tolerance": all(c.passed for c in checks.values()),
+        "SymPy identities proven": all(symbolic.values()) if symbolic else True,
+        "robust |f - f*| <= 1 % f* (last second)": rob.force_error_final_N <= 0.01 * f_star,
+        "standard error >= 10x robust": ratio >= 10,
+        "robust recovers within 3 s of the push": rob.recovery_time_s is not None
+        and rob.recovery_time_s < 3.0,
+        "robust |s - s*| <= 1 deg": rob.angle_error_final_deg <= 1.0,
+        "emitted C equals generated/": not diff,
+    }
+
+    table = Table(title=f"{spec.name}: results")
+    table.add_column("quantity")
+    table.add_column("standard", justify="right")
+    table.add_column("robust", justify="right")
+    rec = "never" if rob.recovery_time_s is None else f"{rob.recovery_time_s:.2f} s"
+    srec = "never" if std.recovery_time_s is None else f"{std.recovery_time_s:.2f} s"
+    table.add_row("final force error (mean, last 1 s)", f"{std.force_error_final_N:.4g} N",
+                  f"{rob.force_error_final_N:.4g} N")
+    table.add_row("final angle error (mean, last 1 s)", f"{std.angle_error_final_deg:.4g} deg",
+                  f"{rob.angle_error_final_deg:.4g} deg")
+    table.add_row("recovery after push (to 1 % of f*)", srec, rec)
+    table.add_row("peak force error after push", f"{std.max_force_error_after_push_N:.3g} N",
+                  f"{rob.max_force_error_after_push_N:.3g} N")
+    console.print(table)
+
+    ctab = Table(title=f"checks on {samples} states (compiled C, NumPy/Pinocchio reference)")
+    for col in ("check", "worst", "median", "tolerance", ""):
+        ctab.add_column(col, justify="right" if col not in ("check", "") else "left")
+    for c in checks.values():
+        ctab.add_row(c.description, f"{c.worst:.2e}", f"{c.median:.2e}", f"{c.tolerance:.0e}",
+                     "[green]ok[/green]" if c.passed else "[red]FAIL[/red]")
+    console.print(ctab)
+
+    gtab = Table(title="goals")
+    gtab.add_column("goal")
+    gtab.add_column("", justify="left")
+    for g, ok in goals.items():
+        gtab.add_row(g, "[green]met[/green]" if ok else "[red]NOT met[/red]")
+    console.print(gtab)
+
+    wall = time.perf_counter() - t_start
+    console.print(f"plot: {plot_path}\nwall time: {wall:.1f} s")
+    if json_path is not None:
+        doc = {
+            "robot": spec.name,
+            "standard": std.as_dict(),
+            "robust": rob.as_dict(),
+            "standard_over_robust_final_error": ratio,
+            "c_vs_numpy_max_rel": checks["c_vs_numpy"].worst,
+            "proof_checks": {k: c.worst for k, c in checks.items() if k != "c_vs_numpy"},
+            "proof_checks_detail": {k: c.as_dict() for k, c in checks.items()},
+            "symbolic_proofs": symbolic,
+            "model_consistency_mujoco_vs_pinocchio": consistency,
+            "emitted_matches_generated": not diff,
+            "instructions": build.emitted.instructions,
+            "goals": goals,
+            "plot": str(plot_path),
+            "wall_s": wall,
+        }
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        json_path.write_text(json.dumps(doc, indent=2) + "\n")
+        console.print(f"json: {json_path}")
+    return all(goals.values())

@@ -1,0 +1,96 @@
+"""The build pipeline of one robot, in explicit stages: validate the spec, derive, emit, compile.
+
+Each stage reports through an optional ``log`` callback, so the command line can show progress.
+"""
+
+from __future__ import annotations
+
+import filecmp
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from phforce.codegen.build import compile_shared
+from phforce.codegen.emit import EmitResult, emit_robot
+from phforce.derive.law import derive
+from phforce.derive.model import build_rigid_body_model, crosscheck_with_pinocchio
+from phforce.paths import generated_dir
+from phforce.spec import RobotSpec, check_against_urdf, load_spec, shipped_robots
+
+Log = Callable[[str], None]
+
+
+def _quiet(_: str) -> None:
+    return None
+
+
+@dataclass
+class BuildResult:
+    """Outputs of :func:`build_robot`: generated folder, shared library, op counts, stage times."""
+
+    spec: RobotSpec
+    gen_dir: Path
+    library: Path
+    emitted: EmitResult
+    model_check: dict[str, float]
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+def emit_spec(spec: RobotSpec, gen_dir: Path, log: Log = _quiet) -> tuple[EmitResult, dict, dict]:
+    """Stages 1-3: check the spec against its URDF, derive (with a Pinocchio cross-check), emit."""
+    seconds: dict[str, float] = {}
+    t0 = time.perf_counter()
+    check_against_urdf(spec)
+    log(f"spec {spec.path.name}: valid ({spec.n} joints, m = {spec.m}, task {spec.task.kind})")
+    rb = build_rigid_body_model(spec)
+    model_check = crosscheck_with_pinocchio(spec, rb)
+    derivation = derive(spec, rb)
+    seconds["derive"] = time.perf_counter() - t0
+    log(
+        "derived M(q), x(q), J, T, pi, C_skew, C_sym and both laws "
+        f"(M and tool position match Pinocchio to {max(model_check.values()):.1e})"
+    )
+    t0 = time.perf_counter()
+    emitted = emit_robot(spec, derivation, gen_dir)
+    seconds["emit"] = time.perf_counter() - t0
+    ops = ", ".join(f"{k} {v}" for k, v in emitted.instructions.items())
+    log(f"emitted C into {gen_dir} (SX instructions: {ops})")
+    return emitted, model_check, seconds
+
+
+def build_robot(spec: RobotSpec, out_dir: Path, log: Log = _quiet) -> BuildResult:
+    """Derive, emit into ``out_dir/generated/<robot>`` and compile ``out_dir/lib<robot>.so``."""
+    gen = out_dir / "generated" / spec.name
+    emitted, model_check, seconds = emit_spec(spec, gen, log)
+    t0 = time.perf_counter()
+    lib = compile_shared(gen, out_dir / f"lib{spec.name}.so")
+    seconds["compile"] = time.perf_counter() - t0
+    log(f"compiled {lib} (C99, -Wall -Wextra -Werror -pedantic) in {seconds['compile']:.1f} s")
+    return BuildResult(spec, gen, lib, emitted, model_check, seconds)
+
+
+def differing_files(a: Path, b: Path) -> list[str]:
+    """Names of files that differ between two generated folders (missing on either side too)."""
+    names = sorted({p.name for p in a.glob("*")} | {p.name for p in b.glob("*")})
+    out = []
+    for name in names:
+        pa, pb = a / name, b / name
+        if not (pa.is_file() and pb.is_file() and filecmp.cmp(pa, pb, shallow=False)):
+            out.append(name)
+    return out
+
+
+def regenerate(robots: list[str] | None = None, dest: Path | None = None, log: Log = _quiet) -> list[Path]:
+    """Re-emit the shipped robots' C into ``dest`` (default: the repository's generated/)."""
+    dest = dest if dest is not None else generated_dir()
+    out = []
+    for name in robots or shipped_robots():
+        spec = load_spec(name)
+        target = dest / name
+        if target.is_dir():
+            for old in target.glob("*"):
+                old.unlink()
+        emit_spec(spec, target, log)
+        out.append(target)
+    return out

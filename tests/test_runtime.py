@@ -1,0 +1,61 @@
+"""The C runtime as a component: its own C unit tests, and the compiled robot through the binding."""
+
+from __future__ import annotations
+
+import subprocess
+
+import numpy as np
+import pytest
+
+from phforce.binding import CController
+from phforce.codegen.build import STRICT_FLAGS, compiler
+from phforce.errors import PhforceError
+from phforce.paths import runtime_dir
+
+
+def test_runtime_unit_tests_in_c(tmp_path):
+    """runtime/tests/test_controller.c (fake model) under ASan/UBSan, strict warnings."""
+    rt = runtime_dir()
+    exe = tmp_path / "test_controller"
+    cmd = [compiler(), *STRICT_FLAGS, "-O1", "-g", "-fsanitize=address,undefined",
+           "-fno-sanitize-recover=all", "-I", str(rt / "include"),
+           str(rt / "tests" / "test_controller.c"), *map(str, sorted((rt / "src").glob("*.c"))),
+           "-o", str(exe), "-lm"]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    proc = subprocess.run([str(exe)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert " 0 failed" in proc.stdout
+
+
+def test_step_integrates_sigma_and_matches_pure_law(lib, spec):
+    c = CController(lib, spec.name, "robust")
+    pure = CController(lib, spec.name, "robust")
+    rng = np.random.default_rng(1)
+    dt = spec.period_s
+    q, qd = np.array([-0.2, 1.6]), np.array([0.1, -0.3])
+    sigma = np.zeros(1)
+    for _ in range(5):
+        f = rng.uniform(5, 15, 1)
+        fdot_before = c.fdot
+        tau = c.step(q, qd, f, dt)
+        # step used the estimator's new value; reproduce it with the pure law
+        tau_pure, sdot = pure.law(q, qd, f, c.fdot, sigma)
+        np.testing.assert_allclose(tau, tau_pure, rtol=1e-14, atol=1e-14)
+        sigma = sigma + dt * sdot
+        np.testing.assert_allclose(c.sigma, sigma, rtol=1e-14, atol=1e-14)
+        assert np.all(np.isfinite(fdot_before))
+
+
+def test_nonfinite_input_gives_zero_torque_and_status(lib, spec):
+    c = CController(lib, spec.name, "robust")
+    status, tau = c.step_status([np.nan, 1.6], [0, 0], [10.0], spec.period_s)
+    assert status == -3 and np.all(tau == 0)
+    with pytest.raises(PhforceError, match="PHF_ERR_NONFINITE"):
+        c.step([0.0, 1.6], [0, 0], [np.inf], spec.period_s)
+
+
+def test_default_params_come_from_spec(lib, spec):
+    c = CController(lib, spec.name, "standard")
+    np.testing.assert_array_equal(c.default_params, spec.params_vector())
+    assert c.period_s == spec.period_s
+    assert (c.n, c.m) == (spec.n, spec.m)

@@ -1,0 +1,82 @@
+"""Spec validation: each bad spec gives one clear error naming the field, and exit code 2."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from phforce.errors import SpecError
+from phforce.spec import ROBOTS_DIR, check_against_urdf, load_spec
+
+SHIPPED = ROBOTS_DIR / "planar_elbow"
+
+
+def write_variant(tmp_path: Path, edit) -> Path:
+    """A copy of the shipped spec (and URDF) with ``edit`` applied to the TOML text."""
+    shutil.copy(SHIPPED / "planar_elbow.urdf", tmp_path / "planar_elbow.urdf")
+    text = edit((SHIPPED / "planar_elbow.toml").read_text())
+    out = tmp_path / "variant.toml"
+    out.write_text(text)
+    return out
+
+
+CASES = {
+    "missing_frame": (lambda t: t.replace('ee_frame = "tool"', 'ee_frame = "flange"'), "ee_frame"),
+    "m_too_large": (lambda t: t.replace("m = 1 ", "m = 3 "), "task.m"),
+    "negative_gain": (lambda t: t.replace("kf = 25.0", "kf = -25.0"), "gains.kf"),
+    "unknown_key": (lambda t: t.replace("[gains]", "[gains]\nkd = 3.0"), "gains.kd"),
+    "unreadable_urdf": (lambda t: t.replace('"planar_elbow.urdf"', '"nope.urdf"'), "urdf"),
+    "unknown_joint": (lambda t: t.replace('"joint3"]', '"joint9"]'), "joints[1]"),
+    "bad_toml": (lambda t: t + "\n[[[", "<file>"),
+    "wrong_length": (lambda t: t.replace("f = [10.0]", "f = [10.0, 2.0]"), "targets.f"),
+    "asymmetric_B": (lambda t: t.replace("damping = [2.0, 2.0]", "damping = [[2, 1], [0, 2]]"),
+                     "dynamics.damping"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_bad_spec_names_the_field(case, tmp_path):
+    edit, field = CASES[case]
+    path = write_variant(tmp_path, edit)
+    with pytest.raises(SpecError) as info:
+        check_against_urdf(load_spec(path))
+    assert info.value.field == field
+
+
+def test_garbage_urdf_is_reported_against_urdf_field(tmp_path):
+    path = write_variant(tmp_path, lambda t: t)
+    (tmp_path / "planar_elbow.urdf").write_text("<robot name='x'><link name=")
+    with pytest.raises(SpecError) as info:
+        check_against_urdf(load_spec(path))
+    assert info.value.field == "urdf"
+
+
+@pytest.mark.parametrize("case", ["missing_frame", "negative_gain", "unknown_key", "m_too_large",
+                                  "unreadable_urdf"])
+def test_cli_bad_spec_one_line_exit_2(case, tmp_path):
+    edit, field = CASES[case]
+    path = write_variant(tmp_path, edit)
+    proc = subprocess.run([sys.executable, "-m", "phforce.cli", "derive", str(path), "--out",
+                           str(tmp_path / "out")], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr + proc.stdout
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert re.search(rf"spec field '{re.escape(field)}'", lines[0])
+
+
+def test_shipped_spec_loads(spec):
+    assert spec.n == 2 and spec.m == 1
+    assert spec.params_vector()[:4] == [25.0, 500.0, 0.05, 25.0]
+    assert abs(spec.s_star[0] - 1.1344640137963142) < 1e-15
+    check_against_urdf(spec)
+
+
+def test_unknown_robot_name():
+    with pytest.raises(SpecError, match="neither a spec file nor a shipped robot"):
+        load_spec("no_such_robot")
