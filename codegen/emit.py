@@ -1,4 +1,4 @@
-"""Emit the C of one robot from its CasADi functions, with a stamp, a model descriptor and a manifest.
+"""Emit one robot's C from its CasADi functions, with a stamp, a model descriptor and a manifest.
 
 Stages (each a function): the functions come from ``phforce.derive`` (derive), :func:`emit_robot`
 writes ``<robot>_laws.c/.h`` (CasADi), ``<robot>_model.c`` (the runtime descriptor),
@@ -69,10 +69,11 @@ def _model_c(spec: RobotSpec, funcs: dict[str, cs.Function], stamp: str) -> str:
         "sz_w": max(f.sz_w() for f in funcs.values()),
     }
     params = ", ".join(_c_double(v) for v in spec.params_vector())
+    n_params = len(spec.params_vector())
     return (
         stamp
         + f'#include "phforce.h"\n#include "{name}_laws.h"\n\n'
-        + f"static const double {name}_default_params[{len(spec.params_vector())}] = {{{params}}};\n\n"
+        + f"static const double {name}_default_params[{n_params}] = {{{params}}};\n\n"
         + f"static const phf_model {name}_model_desc = {{\n"
         + f'    "{name}",\n'
         + f"    {spec.n}, /* n */\n"
@@ -96,8 +97,8 @@ def _model_h(spec: RobotSpec, stamp: str) -> str:
     guard = f"PHFORCE_{spec.name.upper()}_MODEL_H"
     return (
         stamp
-        + f"#ifndef {guard}\n#define {guard}\n\n#include \"phforce.h\"\n\n"
-        + "#ifdef __cplusplus\nextern \"C\" {\n#endif\n\n"
+        + f'#ifndef {guard}\n#define {guard}\n\n#include "phforce.h"\n\n'
+        + '#ifdef __cplusplus\nextern "C" {\n#endif\n\n'
         + f"/** The generated robot '{spec.name}' (n = {spec.n}, m = {spec.m}). */\n"
         + f"const phf_model *{spec.name}_model(void);\n\n"
         + "#ifdef __cplusplus\n}\n#endif\n\n"
@@ -141,8 +142,11 @@ def emit_robot(spec: RobotSpec, derivation: Derivation, out_dir: Path) -> EmitRe
         "n": spec.n,
         "m": spec.m,
         "task": {"type": spec.task.kind, "order": ["r", "s"], "r": list(range(spec.m))},
-        "params": [*PARAM_NAMES, *[f"f_star[{i}]" for i in range(spec.m)],
-                   *[f"s_star[{i}]" for i in range(spec.n - spec.m)]],
+        "params": [
+            *PARAM_NAMES,
+            *[f"f_star[{i}]" for i in range(spec.m)],
+            *[f"s_star[{i}]" for i in range(spec.n - spec.m)],
+        ],
         "default_params": spec.params_vector(),
         "functions": {k: _layout(f) for k, f in funcs.items()},
         "entry_point": f"const phf_model *{name}_model(void)",

@@ -137,19 +137,37 @@ def derive(spec: RobotSpec, rb: RigidBodyModel | None = None) -> Derivation:
     xdot = J @ qdot
     f_err = f - f_star
     s_err = x[m:] - s_star
-    dU = cs.vertcat(big_k * f_err, ks * s_err)                 # dU/dx' (eq 26)
-    d2U_xdot = cs.vertcat(big_k * fdot, ks * xdot[m:])          # d2U/dx2 xdot
-    v_std = -cs.vertcat(kf * f_err - f_star, ks * s_err)         # eq 16 with vext = 0
-    mu = cs.vertcat(-sigma, cs.SX.zeros(n - m))                  # eqs 32-33
+    dU = cs.vertcat(big_k * f_err, ks * s_err)  # dU/dx' (eq 26)
+    d2U_xdot = cs.vertcat(big_k * fdot, ks * xdot[m:])  # d2U/dx2 xdot
+    v_std = -cs.vertcat(kf * f_err - f_star, ks * s_err)  # eq 16 with vext = 0
+    mu = cs.vertcat(-sigma, cs.SX.zeros(n - m))  # eqs 32-33
     Tinv = inv_2x2(T)
-    v_ext = -Tinv @ (C @ (kpi * dU) + kpi * d2U_xdot) + mu      # eq 31, C at pi
-    z = pi + kpi * dU                                            # eq 27
-    sigma_dot = ksigma * T[:, :m].T @ z                          # eq 34
-    tau_standard = J.T @ v_std                                   # eq 9
+    v_ext = -Tinv @ (C @ (kpi * dU) + kpi * d2U_xdot) + mu  # eq 31, C at pi
+    z = pi + kpi * dU  # eq 27
+    sigma_dot = ksigma * T[:, :m].T @ z  # eq 34
+    tau_standard = J.T @ v_std  # eq 9
     tau_robust = J.T @ (v_std + v_ext)
 
     return Derivation(
-        spec=spec, rb=rb, q=q, qdot=qdot, f=f, fdot=fdot, sigma=sigma, params=params,
-        x=x, J=J, M=M, A=A, T=T, pi=pi, C_skew=C_skew, C_sym=C_sym, dU=dU, z=z,
-        tau_standard=tau_standard, tau_robust=tau_robust, sigma_dot=sigma_dot,
+        spec=spec,
+        rb=rb,
+        q=q,
+        qdot=qdot,
+        f=f,
+        fdot=fdot,
+        sigma=sigma,
+        params=params,
+        x=x,
+        J=J,
+        M=M,
+        A=A,
+        T=T,
+        pi=pi,
+        C_skew=C_skew,
+        C_sym=C_sym,
+        dU=dU,
+        z=z,
+        tau_standard=tau_standard,
+        tau_robust=tau_robust,
+        sigma_dot=sigma_dot,
     )

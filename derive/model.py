@@ -39,7 +39,9 @@ def build_rigid_body_model(spec: RobotSpec) -> RigidBodyModel:
     try:
         kd = KinDynComputations(urdf_text, list(spec.joints))
     except Exception as exc:  # adam raises a variety of parse errors
-        raise SpecError("urdf", f"adam-robotics cannot load the URDF: {exc}", str(spec.path)) from None
+        raise SpecError(
+            "urdf", f"adam-robotics cannot load the URDF: {exc}", str(spec.path)
+        ) from None
     n = spec.n
     q = cs.SX.sym("q", n)
     base = cs.SX.eye(4)
@@ -49,7 +51,9 @@ def build_rigid_body_model(spec: RobotSpec) -> RigidBodyModel:
         t_ee = kd.forward_kinematics(spec.ee_frame, base, q)
         t_base = kd.forward_kinematics(spec.base_frame, base, q)
     except Exception as exc:
-        raise SpecError("ee_frame", f"adam-robotics cannot find the frame: {exc}", str(spec.path)) from None
+        raise SpecError(
+            "ee_frame", f"adam-robotics cannot find the frame: {exc}", str(spec.path)
+        ) from None
     # tool position in the base frame: R_b' (p_ee - p_b)
     tool = t_base[:3, :3].T @ (t_ee[:3, 3] - t_base[:3, 3])
     return RigidBodyModel(q=q, M=M, tool=tool)

@@ -1,4 +1,4 @@
-"""A thin ctypes binding of the compiled controller (generated robot + C runtime, runtime/phforce.h).
+"""A thin ctypes binding of the compiled controller (generated robot + C runtime, phforce.h).
 
 The binding allocates the controller object and its work buffer once; each call passes NumPy
 buffers straight to C.
@@ -16,8 +16,13 @@ from phforce.errors import PhforceError
 _DP = ctypes.POINTER(ctypes.c_double)
 _FN = ctypes.c_void_p
 
-STATUS = {0: "PHF_OK", -1: "PHF_ERR_ARG", -2: "PHF_ERR_WORK", -3: "PHF_ERR_NONFINITE",
-          -4: "PHF_ERR_EVAL"}
+STATUS = {
+    0: "PHF_OK",
+    -1: "PHF_ERR_ARG",
+    -2: "PHF_ERR_WORK",
+    -3: "PHF_ERR_NONFINITE",
+    -4: "PHF_ERR_EVAL",
+}
 
 
 class _Model(ctypes.Structure):
@@ -63,8 +68,13 @@ class CController:
         L.phf_controller_size.restype = ctypes.c_size_t
         L.phf_work_size.restype = ctypes.c_size_t
         L.phf_work_size.argtypes = [ctypes.c_void_p]
-        L.phf_init.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p,
-                               ctypes.c_size_t]
+        L.phf_init.argtypes = [
+            ctypes.c_void_p,
+            ctypes.c_void_p,
+            ctypes.c_int,
+            ctypes.c_void_p,
+            ctypes.c_size_t,
+        ]
         L.phf_step.argtypes = [ctypes.c_void_p, _DP, _DP, _DP, ctypes.c_double, _DP]
         L.phf_law.argtypes = [ctypes.c_void_p, _DP, _DP, _DP, _DP, _DP, _DP, _DP]
         L.phf_law_standard.argtypes = [ctypes.c_void_p, _DP, _DP, _DP, _DP]
@@ -80,8 +90,13 @@ class CController:
         work_bytes = L.phf_work_size(ctypes.cast(self._model_ptr, ctypes.c_void_p))
         self._work = np.zeros(max(1, -(-work_bytes // 8)), dtype=np.float64)
         self._check(
-            L.phf_init(self._ctrl, ctypes.cast(self._model_ptr, ctypes.c_void_p),
-                       0 if mode == "robust" else 1, self._work.ctypes.data, work_bytes),
+            L.phf_init(
+                self._ctrl,
+                ctypes.cast(self._model_ptr, ctypes.c_void_p),
+                0 if mode == "robust" else 1,
+                self._work.ctypes.data,
+                work_bytes,
+            ),
             "phf_init",
         )
         self.mode = mode
@@ -103,13 +118,16 @@ class CController:
 
     def set_params(self, params: np.ndarray) -> None:
         """Set [kf, ks, kpi, ksigma, f*, s*]."""
-        self._check(self.lib.phf_set_params(self._ctrl, _ptr(self._vec(params, self.n_params))),
-                    "phf_set_params")
+        self._check(
+            self.lib.phf_set_params(self._ctrl, _ptr(self._vec(params, self.n_params))),
+            "phf_set_params",
+        )
 
     def set_fdot_cutoff(self, cutoff_hz: float) -> None:
         """Set the low-pass cutoff of the secant force-rate estimate."""
-        self._check(self.lib.phf_set_fdot_cutoff(self._ctrl, float(cutoff_hz)),
-                    "phf_set_fdot_cutoff")
+        self._check(
+            self.lib.phf_set_fdot_cutoff(self._ctrl, float(cutoff_hz)), "phf_set_fdot_cutoff"
+        )
 
     def reset(self) -> None:
         """Reset sigma and the estimator."""
@@ -118,8 +136,14 @@ class CController:
     def step(self, q: np.ndarray, qdot: np.ndarray, f: np.ndarray, dt: float) -> np.ndarray:
         """One servo step (phf_step): returns tau; sigma and the estimator advance."""
         n, m = self.n, self.m
-        status = self.lib.phf_step(self._ctrl, _ptr(self._vec(q, n)), _ptr(self._vec(qdot, n)),
-                                   _ptr(self._vec(f, m)), float(dt), _ptr(self._tau))
+        status = self.lib.phf_step(
+            self._ctrl,
+            _ptr(self._vec(q, n)),
+            _ptr(self._vec(qdot, n)),
+            _ptr(self._vec(f, m)),
+            float(dt),
+            _ptr(self._tau),
+        )
         self._check(status, "phf_step")
         return self._tau.copy()
 
@@ -128,8 +152,14 @@ class CController:
     ) -> tuple[int, np.ndarray]:
         """Like :meth:`step` but returns (status, tau) instead of raising."""
         n, m = self.n, self.m
-        status = self.lib.phf_step(self._ctrl, _ptr(self._vec(q, n)), _ptr(self._vec(qdot, n)),
-                                   _ptr(self._vec(f, m)), float(dt), _ptr(self._tau))
+        status = self.lib.phf_step(
+            self._ctrl,
+            _ptr(self._vec(q, n)),
+            _ptr(self._vec(qdot, n)),
+            _ptr(self._vec(f, m)),
+            float(dt),
+            _ptr(self._tau),
+        )
         return int(status), self._tau.copy()
 
     def law(
@@ -137,18 +167,29 @@ class CController:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Pure robust law: (tau, sigma_dot)."""
         n, m = self.n, self.m
-        status = self.lib.phf_law(self._ctrl, _ptr(self._vec(q, n)), _ptr(self._vec(qdot, n)),
-                                  _ptr(self._vec(f, m)), _ptr(self._vec(fdot, m)),
-                                  _ptr(self._vec(sigma, m)), _ptr(self._tau), _ptr(self._sdot))
+        status = self.lib.phf_law(
+            self._ctrl,
+            _ptr(self._vec(q, n)),
+            _ptr(self._vec(qdot, n)),
+            _ptr(self._vec(f, m)),
+            _ptr(self._vec(fdot, m)),
+            _ptr(self._vec(sigma, m)),
+            _ptr(self._tau),
+            _ptr(self._sdot),
+        )
         self._check(status, "phf_law")
         return self._tau.copy(), self._sdot.copy()
 
     def law_standard(self, q: np.ndarray, qdot: np.ndarray, f: np.ndarray) -> np.ndarray:
         """Pure standard law: tau."""
         n, m = self.n, self.m
-        status = self.lib.phf_law_standard(self._ctrl, _ptr(self._vec(q, n)),
-                                           _ptr(self._vec(qdot, n)), _ptr(self._vec(f, m)),
-                                           _ptr(self._tau))
+        status = self.lib.phf_law_standard(
+            self._ctrl,
+            _ptr(self._vec(q, n)),
+            _ptr(self._vec(qdot, n)),
+            _ptr(self._vec(f, m)),
+            _ptr(self._tau),
+        )
         self._check(status, "phf_law_standard")
         return self._tau.copy()
 
@@ -158,7 +199,9 @@ class CController:
         out = {k: np.zeros(n) for k in ("x", "pi")}
         out.update({k: np.zeros((n, n), order="F") for k in ("J", "M", "T", "C_skew", "C_sym")})
         status = self.lib.phf_terms(
-            self._ctrl, _ptr(self._vec(q, n)), _ptr(self._vec(qdot, n)),
+            self._ctrl,
+            _ptr(self._vec(q, n)),
+            _ptr(self._vec(qdot, n)),
             *(out[k].ctypes.data_as(_DP) for k in ("x", "J", "M", "T", "pi", "C_skew", "C_sym")),
         )
         self._check(status, "phf_terms")

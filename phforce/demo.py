@@ -130,8 +130,10 @@ def plot_force_error(spec: RobotSpec, runs: dict[str, SimResult], path: Path) ->
         ax.axvspan(sim.push_time_s, sim.push_end_s, color="0.85", label="push")
         ax.set_yscale("log")
         ax.set_ylabel("|f - f*| (N)")
-        ax.set_title(f"{mode} energy shaping" + (" (eq 16)" if mode == "standard" else
-                                                  " with integral action (eqs 31-34)"))
+        ax.set_title(
+            f"{mode} energy shaping"
+            + (" (eq 16)" if mode == "standard" else " with integral action (eqs 31-34)")
+        )
         ax.legend(loc="upper right", fontsize=8)
     for mode, sim in runs.items():
         axes[2].plot(sim.t, angle_error_deg(spec, sim), lw=1.0, label=mode)
@@ -139,8 +141,10 @@ def plot_force_error(spec: RobotSpec, runs: dict[str, SimResult], path: Path) ->
     axes[2].set_xlabel("time (s)")
     axes[2].legend(loc="upper right", fontsize=8)
     axes[2].set_yscale("log")
-    fig.suptitle(f"{spec.name}: calibration error d = {spec.simulation.force_offset} N, "
-                 f"servo period {spec.period_s * 1e3:g} ms (C backend, MuJoCo)")
+    fig.suptitle(
+        f"{spec.name}: calibration error d = {spec.simulation.force_offset} N, "
+        f"servo period {spec.period_s * 1e3:g} ms (C backend, MuJoCo)"
+    )
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
@@ -164,11 +168,17 @@ def run_demo(
 
     ref = Reference(spec)
     ctrl = CController(build.library, spec.name, "robust")
-    with Progress(TextColumn("{task.description}"), BarColumn(), TimeRemainingColumn(),
-                  console=console, transient=True) as progress:
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        transient=True,
+    ) as progress:
         task = progress.add_task(f"proof checks on {samples} states", total=samples)
-        checks = run_checks(spec, ctrl, ref, samples=samples,
-                            progress=lambda i: progress.update(task, completed=i))
+        checks = run_checks(
+            spec, ctrl, ref, samples=samples, progress=lambda i: progress.update(task, completed=i)
+        )
     console.print(f"[dim]·[/dim] numerical checks done on {samples} states")
 
     symbolic: dict[str, bool] = {}
@@ -177,18 +187,26 @@ def run_demo(
 
         t0 = time.perf_counter()
         symbolic = {p.name: p.proven for p in prove_planar_identities()}
-        console.print(f"[dim]·[/dim] SymPy identities ({time.perf_counter() - t0:.1f} s): "
-                      + ", ".join(f"{k} {'proven' if v else 'NOT proven'}"
-                                  for k, v in symbolic.items()))
+        console.print(
+            f"[dim]·[/dim] SymPy identities ({time.perf_counter() - t0:.1f} s): "
+            + ", ".join(f"{k} {'proven' if v else 'NOT proven'}" for k, v in symbolic.items())
+        )
 
     consistency = check_model_consistency(spec, Plant(spec))
-    console.print("[dim]·[/dim] MuJoCo model matches Pinocchio: "
-                  + ", ".join(f"{k} {v:.1e}" for k, v in consistency.items()))
+    console.print(
+        "[dim]·[/dim] MuJoCo model matches Pinocchio: "
+        + ", ".join(f"{k} {v:.1e}" for k, v in consistency.items())
+    )
 
     q0 = target_configuration(spec, ref)
     runs: dict[str, SimResult] = {}
-    with Progress(TextColumn("{task.description}"), BarColumn(), TimeRemainingColumn(),
-                  console=console, transient=True) as progress:
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        transient=True,
+    ) as progress:
         for mode in ("standard", "robust"):
             runs[mode] = simulate_law(spec, build.library, mode, q0, progress)
     metrics = {mode: run_metrics(spec, sim) for mode, sim in runs.items()}
@@ -216,21 +234,35 @@ def run_demo(
     table.add_column("robust", justify="right")
     rec = "never" if rob.recovery_time_s is None else f"{rob.recovery_time_s:.2f} s"
     srec = "never" if std.recovery_time_s is None else f"{std.recovery_time_s:.2f} s"
-    table.add_row("final force error (mean, last 1 s)", f"{std.force_error_final_N:.4g} N",
-                  f"{rob.force_error_final_N:.4g} N")
-    table.add_row("final angle error (mean, last 1 s)", f"{std.angle_error_final_deg:.4g} deg",
-                  f"{rob.angle_error_final_deg:.4g} deg")
+    table.add_row(
+        "final force error (mean, last 1 s)",
+        f"{std.force_error_final_N:.4g} N",
+        f"{rob.force_error_final_N:.4g} N",
+    )
+    table.add_row(
+        "final angle error (mean, last 1 s)",
+        f"{std.angle_error_final_deg:.4g} deg",
+        f"{rob.angle_error_final_deg:.4g} deg",
+    )
     table.add_row("recovery after push (to 1 % of f*)", srec, rec)
-    table.add_row("peak force error after push", f"{std.max_force_error_after_push_N:.3g} N",
-                  f"{rob.max_force_error_after_push_N:.3g} N")
+    table.add_row(
+        "peak force error after push",
+        f"{std.max_force_error_after_push_N:.3g} N",
+        f"{rob.max_force_error_after_push_N:.3g} N",
+    )
     console.print(table)
 
     ctab = Table(title=f"checks on {samples} states (compiled C, NumPy/Pinocchio reference)")
     for col in ("check", "worst", "median", "tolerance", ""):
         ctab.add_column(col, justify="right" if col not in ("check", "") else "left")
     for c in checks.values():
-        ctab.add_row(c.description, f"{c.worst:.2e}", f"{c.median:.2e}", f"{c.tolerance:.0e}",
-                     "[green]ok[/green]" if c.passed else "[red]FAIL[/red]")
+        ctab.add_row(
+            c.description,
+            f"{c.worst:.2e}",
+            f"{c.median:.2e}",
+            f"{c.tolerance:.0e}",
+            "[green]ok[/green]" if c.passed else "[red]FAIL[/red]",
+        )
     console.print(ctab)
 
     gtab = Table(title="goals")

@@ -81,7 +81,9 @@ def differing_files(a: Path, b: Path) -> list[str]:
     return out
 
 
-def regenerate(robots: list[str] | None = None, dest: Path | None = None, log: Log = _quiet) -> list[Path]:
+def regenerate(
+    robots: list[str] | None = None, dest: Path | None = None, log: Log = _quiet
+) -> list[Path]:
     """Re-emit the shipped robots' C into ``dest`` (default: the repository's generated/)."""
     dest = dest if dest is not None else generated_dir()
     out = []

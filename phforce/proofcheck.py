@@ -166,9 +166,7 @@ def run_checks(
         c = ctrl.terms(s.q, s.qdot)
         T, Cs = c["T"], c["C_skew"]
         A = c["J"] @ np.linalg.solve(c["M"], c["J"].T)
-        res["cskew_skew"].append(
-            float(np.linalg.norm(Cs + Cs.T) / max(np.linalg.norm(Cs), 1e-300))
-        )
+        res["cskew_skew"].append(float(np.linalg.norm(Cs + Cs.T) / max(np.linalg.norm(Cs), 1e-300)))
         res["TT_minus_A"].append(_rel(T @ T, A))
         res["xdot_minus_T_pi"].append(_rel(T @ c["pi"], c["J"] @ s.qdot))
         ke = 0.5 * s.qdot @ c["M"] @ s.qdot
@@ -180,7 +178,8 @@ def run_checks(
         if progress is not None:
             progress(i + 1)
     return {
-        k: CheckResult(k, DESCRIPTIONS[k], float(np.max(v)), float(np.median(v)), TOLERANCES[k],
-                       len(v))
+        k: CheckResult(
+            k, DESCRIPTIONS[k], float(np.max(v)), float(np.median(v)), TOLERANCES[k], len(v)
+        )
         for k, v in res.items()
     }

@@ -21,19 +21,19 @@ from phforce.spec import PLANES, RobotSpec
 class Terms:
     """Model terms at one state (q, qdot); see the method notes for definitions."""
 
-    x: np.ndarray         # [r; s]
-    J: np.ndarray         # dx/dq
-    dJ: np.ndarray        # dJ/dq_j in dJ[:, :, j]
+    x: np.ndarray  # [r; s]
+    J: np.ndarray  # dx/dq
+    dJ: np.ndarray  # dJ/dq_j in dJ[:, :, j]
     M: np.ndarray
-    dM: np.ndarray        # dM/dq_j in dM[:, :, j]
-    A: np.ndarray         # J M^-1 J'
-    T: np.ndarray         # sqrt(A) (eq 24)
-    dT: np.ndarray        # dT/dq_j in dT[:, :, j]
-    p: np.ndarray         # M qdot
-    pi: np.ndarray        # T J^-T p (eq 5)
-    dpi_dq: np.ndarray    # partial of pi in q at fixed p
-    C_skew: np.ndarray    # eq 7
-    C_sym: np.ndarray     # eq 8
+    dM: np.ndarray  # dM/dq_j in dM[:, :, j]
+    A: np.ndarray  # J M^-1 J'
+    T: np.ndarray  # sqrt(A) (eq 24)
+    dT: np.ndarray  # dT/dq_j in dT[:, :, j]
+    p: np.ndarray  # M qdot
+    pi: np.ndarray  # T J^-T p (eq 5)
+    dpi_dq: np.ndarray  # partial of pi in q at fixed p
+    C_skew: np.ndarray  # eq 7
+    C_sym: np.ndarray  # eq 8
 
 
 def sqrtm_spd(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -103,8 +103,8 @@ class Reference:
         e, je, hess = self.tool_kinematics(q)
         i0, i1 = self.plane
         d = np.array([e[i0] - self.anchor[i0], e[i1] - self.anchor[i1]])
-        jp = je[[i0, i1]]                 # 2 x n
-        hp = hess[[i0, i1]]               # 2 x n x n
+        jp = je[[i0, i1]]  # 2 x n
+        hp = hess[[i0, i1]]  # 2 x n x n
         r2 = d @ d
         r = np.sqrt(r2)
         x = np.array([r, np.arctan2(d[1], d[0])])
@@ -133,7 +133,9 @@ class Reference:
         dM = np.zeros((n, n, n))
         zero = np.zeros(model.nv)
         for k in range(n):
-            dtau_dq, _, _ = pin.computeRNEADerivatives(model, data, qf, zero, self._full(np.eye(n)[k]))
+            dtau_dq, _, _ = pin.computeRNEADerivatives(
+                model, data, qf, zero, self._full(np.eye(n)[k])
+            )
             dM[:, k, :] = np.asarray(dtau_dq)[np.ix_(self.idx, self.idx)]
         return M, dM
 
@@ -163,7 +165,9 @@ class Reference:
         return Terms(x, J, dJ, M, dM, A, T, dT, p, pi, dpi, C_skew, C_sym)
 
     # --- control laws -----------------------------------------------------------------------
-    def _split(self, params: np.ndarray) -> tuple[float, float, float, float, np.ndarray, np.ndarray]:
+    def _split(
+        self, params: np.ndarray
+    ) -> tuple[float, float, float, float, np.ndarray, np.ndarray]:
         m = self.m
         kf, ks, kpi, ksigma = params[:4]
         return kf, ks, kpi, ksigma, params[4 : 4 + m], params[4 + m :]

@@ -64,7 +64,8 @@ _REQUIRED = (
 
 @dataclass(frozen=True)
 class TaskSpec:
-    """Task coordinates x = [r; s]. ``polar``: r = distance to ``anchor``, s = angle in ``plane``."""
+    """Task coordinates x = [r; s]. ``polar``: r = distance to ``anchor``, s = angle in ``plane``.
+    """
 
     kind: str
     m: int
@@ -360,9 +361,7 @@ def load_spec(spec: str | Path) -> RobotSpec:
             ),
         )
         if sim.physics_dt_s > period:
-            raise SpecError(
-                "simulation.physics_dt_s", "must not exceed servo.period_s", where
-            )
+            raise SpecError("simulation.physics_dt_s", "must not exceed servo.period_s", where)
         ratio = period / sim.physics_dt_s
         if abs(ratio - round(ratio)) > 1e-9:
             raise SpecError(

@@ -26,8 +26,9 @@ def test_generated_matches_current_code(robot, tmp_path):
         a = (shipped / first).read_text().splitlines() if (shipped / first).exists() else []
         b = (tmp_path / robot / first).read_text().splitlines()
         excerpt = "\n".join(list(difflib.unified_diff(a, b, lineterm="", n=1))[:30])
-        pytest.fail(f"generated/{robot} is stale ({', '.join(diff)}); run `{UPDATE} {robot}`\n"
-                    f"{excerpt}")
+        pytest.fail(
+            f"generated/{robot} is stale ({', '.join(diff)}); run `{UPDATE} {robot}`\n{excerpt}"
+        )
 
 
 def test_files_are_stamped_with_op_counts(spec):

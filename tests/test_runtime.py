@@ -1,4 +1,4 @@
-"""The C runtime as a component: its own C unit tests, and the compiled robot through the binding."""
+"""The C runtime as a component: its own C unit tests, and the compiled robot via the binding."""
 
 from __future__ import annotations
 
@@ -17,10 +17,21 @@ def test_runtime_unit_tests_in_c(tmp_path):
     """runtime/tests/test_controller.c (fake model) under ASan/UBSan, strict warnings."""
     rt = runtime_dir()
     exe = tmp_path / "test_controller"
-    cmd = [compiler(), *STRICT_FLAGS, "-O1", "-g", "-fsanitize=address,undefined",
-           "-fno-sanitize-recover=all", "-I", str(rt / "include"),
-           str(rt / "tests" / "test_controller.c"), *map(str, sorted((rt / "src").glob("*.c"))),
-           "-o", str(exe), "-lm"]
+    cmd = [
+        compiler(),
+        *STRICT_FLAGS,
+        "-O1",
+        "-g",
+        "-fsanitize=address,undefined",
+        "-fno-sanitize-recover=all",
+        "-I",
+        str(rt / "include"),
+        str(rt / "tests" / "test_controller.c"),
+        *map(str, sorted((rt / "src").glob("*.c"))),
+        "-o",
+        str(exe),
+        "-lm",
+    ]
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     proc = subprocess.run([str(exe)], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr

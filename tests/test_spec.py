@@ -34,8 +34,10 @@ CASES = {
     "unknown_joint": (lambda t: t.replace('"joint3"]', '"joint9"]'), "joints[1]"),
     "bad_toml": (lambda t: t + "\n[[[", "<file>"),
     "wrong_length": (lambda t: t.replace("f = [10.0]", "f = [10.0, 2.0]"), "targets.f"),
-    "asymmetric_B": (lambda t: t.replace("damping = [2.0, 2.0]", "damping = [[2, 1], [0, 2]]"),
-                     "dynamics.damping"),
+    "asymmetric_B": (
+        lambda t: t.replace("damping = [2.0, 2.0]", "damping = [[2, 1], [0, 2]]"),
+        "dynamics.damping",
+    ),
 }
 
 
@@ -56,13 +58,17 @@ def test_garbage_urdf_is_reported_against_urdf_field(tmp_path):
     assert info.value.field == "urdf"
 
 
-@pytest.mark.parametrize("case", ["missing_frame", "negative_gain", "unknown_key", "m_too_large",
-                                  "unreadable_urdf"])
+@pytest.mark.parametrize(
+    "case", ["missing_frame", "negative_gain", "unknown_key", "m_too_large", "unreadable_urdf"]
+)
 def test_cli_bad_spec_one_line_exit_2(case, tmp_path):
     edit, field = CASES[case]
     path = write_variant(tmp_path, edit)
-    proc = subprocess.run([sys.executable, "-m", "phforce.cli", "derive", str(path), "--out",
-                           str(tmp_path / "out")], capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "phforce.cli", "derive", str(path), "--out", str(tmp_path / "out")],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr + proc.stdout
     lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
