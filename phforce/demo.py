@@ -141,8 +141,9 @@ def plot_force_error(spec: RobotSpec, runs: dict[str, SimResult], path: Path) ->
     axes[2].set_xlabel("time (s)")
     axes[2].legend(loc="upper right", fontsize=8)
     axes[2].set_yscale("log")
+    d = ", ".join(f"{v:g}" for v in spec.simulation.force_offset)
     fig.suptitle(
-        f"{spec.name}: calibration error d = {spec.simulation.force_offset} N, "
+        f"{spec.name}: calibration error d = {d} N, "
         f"servo period {spec.period_s * 1e3:g} ms (C backend, MuJoCo)"
     )
     fig.tight_layout()
