@@ -187,7 +187,8 @@ def run_demo(
         from phforce.derive.symbolic import prove_planar_identities
 
         t0 = time.perf_counter()
-        symbolic = {p.name: p.proven for p in prove_planar_identities()}
+        for proof in prove_planar_identities():  # one row per identity and layer
+            symbolic[proof.name] = symbolic.get(proof.name, True) and proof.proven
         console.print(
             f"[dim]·[/dim] SymPy identities ({time.perf_counter() - t0:.1f} s): "
             + ", ".join(f"{k} {'proven' if v else 'NOT proven'}" for k, v in symbolic.items())
