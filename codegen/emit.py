@@ -9,6 +9,7 @@ library versions, same bytes.
 from __future__ import annotations
 
 import json
+import math
 import tempfile
 from dataclasses import dataclass
 from importlib import metadata
@@ -17,6 +18,7 @@ from pathlib import Path
 import casadi as cs
 
 from phforce.derive.law import PARAM_NAMES, Derivation
+from phforce.derive.monitor import runtime_functions
 from phforce.spec import RobotSpec
 
 STAMP = (
@@ -74,6 +76,7 @@ def _model_c(spec: RobotSpec, funcs: dict[str, cs.Function], stamp: str) -> str:
         stamp
         + f'#include "phforce.h"\n#include "{name}_laws.h"\n\n'
         + f"static const double {name}_default_params[{n_params}] = {{{params}}};\n\n"
+        + _safety_c(spec)
         + f"static const phf_model {name}_model_desc = {{\n"
         + f'    "{name}",\n'
         + f"    {spec.n}, /* n */\n"
@@ -87,10 +90,66 @@ def _model_c(spec: RobotSpec, funcs: dict[str, cs.Function], stamp: str) -> str:
         + ", /* sz_arg, sz_res, sz_iw, sz_w */\n"
         + f"    {name}_default_params,\n"
         + f"    {_c_double(spec.period_s)}, /* period_s */\n"
-        + f"    {_c_double(spec.fdot_cutoff_hz)} /* fdot_cutoff_hz */\n"
+        + f"    {_c_double(spec.fdot_cutoff_hz)}, /* fdot_cutoff_hz */\n"
+        + f"    {funcs['jacobian'].name()},\n"
+        + f"    {funcs['energy'].name()},\n"
+        + f"    &{name}_limits,\n"
+        + f"    &{name}_monitor\n"
         + "};\n\n"
         + f"const phf_model *{name}_model(void) {{ return &{name}_model_desc; }}\n"
     )
+
+
+def _c_array(values: tuple[float, ...]) -> str:
+    return "{" + ", ".join(_c_double(v) for v in values) + "}"
+
+
+def _safety_c(spec: RobotSpec) -> str:
+    """The phf_limits ([safety]) and phf_monitor_config ([monitor]) initialisers."""
+    name, sf, mo = spec.name, spec.safety, spec.monitor
+    if sf is None or mo is None:
+        raise ValueError(f"spec {name} was not loaded with load_spec (no [safety]/[monitor])")
+    if not all(math.isfinite(v) for v in sf.tau_max):
+        raise ValueError(f"spec {name}: safety.tau_max is not finite (is the URDF checked?)")
+    return (
+        f"/* [safety]: cond_J_max, force_range (N), sigma_max (N), tau_max (N m), tau_rate_max\n"
+        f" * (N m/s), safe damping D (N m s/rad) */\n"
+        f"static const phf_limits {name}_limits = {{\n"
+        f"    {_c_double(sf.cond_J_max)},\n"
+        f"    {_c_array(sf.force_range)},\n"
+        f"    {_c_array(sf.sigma_max)},\n"
+        f"    {_c_array(sf.tau_max)},\n"
+        f"    {_c_array(sf.tau_rate_max)},\n"
+        f"    {_c_array(sf.damping)}\n"
+        "};\n\n"
+        f"/* [monitor]: k_hat (N/m), d_hat (N), tol_abs (J), tol_rel */\n"
+        f"static const phf_monitor_config {name}_monitor = {{\n"
+        f"    {_c_array(mo.stiffness)},\n"
+        f"    {_c_array(mo.force_offset)},\n"
+        f"    {_c_double(mo.tol_abs)},\n"
+        f"    {_c_double(mo.tol_rel)}\n"
+        "};\n\n"
+    )
+
+
+def _safety_manifest(spec: RobotSpec) -> dict[str, object]:
+    """The [safety] and [monitor] values the descriptor carries (for the manifest)."""
+    sf, mo = spec.safety, spec.monitor
+    assert sf is not None and mo is not None
+    return {
+        "cond_J_max": sf.cond_J_max,
+        "force_range_N": list(sf.force_range),
+        "sigma_max": list(sf.sigma_max),
+        "tau_max": list(sf.tau_max),
+        "tau_rate_max": list(sf.tau_rate_max),
+        "safe_damping": list(sf.damping),
+        "monitor": {
+            "stiffness": list(mo.stiffness),
+            "force_offset": list(mo.force_offset),
+            "tol_abs": mo.tol_abs,
+            "tol_rel": mo.tol_rel,
+        },
+    }
 
 
 def _model_h(spec: RobotSpec, stamp: str) -> str:
@@ -109,7 +168,7 @@ def _model_h(spec: RobotSpec, stamp: str) -> str:
 def emit_robot(spec: RobotSpec, derivation: Derivation, out_dir: Path) -> EmitResult:
     """Write the C of ``spec`` into ``out_dir`` (created; existing phforce files replaced)."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    funcs = derivation.functions()
+    funcs = {**derivation.functions(), **runtime_functions(derivation)}
     name = spec.name
     ops = {k: f.n_instructions() for k, f in funcs.items()}
     digest = spec.digest()
@@ -150,6 +209,7 @@ def emit_robot(spec: RobotSpec, derivation: Derivation, out_dir: Path) -> EmitRe
         "default_params": spec.params_vector(),
         "functions": {k: _layout(f) for k, f in funcs.items()},
         "entry_point": f"const phf_model *{name}_model(void)",
+        "safety": _safety_manifest(spec),
         "files": sorted([*files, "spec.json"]),
     }
     files["manifest.json"] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"

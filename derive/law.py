@@ -15,10 +15,24 @@ import casadi as cs
 
 from phforce.derive.model import RigidBodyModel, build_rigid_body_model
 from phforce.derive.task import task_coordinates
+from phforce.errors import PhforceError
 from phforce.spec import RobotSpec
 
 #: Names of the entries of the runtime parameter vector, in order (then f*, then s*).
 PARAM_NAMES = ("kf", "ks", "kpi", "ksigma")
+
+#: Variants of the robust law (eq 31) for testing the verifier: "exact" is what ships; every other
+#: one changes only the matrix C used in eq 31 (the terms function and the standard law are
+#: unchanged), so ``phforce verify`` must name the check that catches it.
+LAW_VARIANTS = {
+    "exact": "C = C_skew (eq 7) + C_sym (eq 8), evaluated at pi",
+    "cskew_flipped": "C = -C_skew + C_sym (sign of the gyroscopic term flipped)",
+    "csym_dropped": "C = C_skew (C_sym of eq 8 dropped)",
+    "eq45": "C_skew from Appendix B (eq 45) with E = (1/2 d(M^-1 p)/dq)' (the reading of eq 44 "
+    "for which E p = dKE/dq')",
+    "eq45_untransposed": "C_skew from eq 45 with E = 1/2 d(M^-1 p)/dq (Jacobian layout)",
+    "c_at_z": "C(x, z) instead of C(x, pi), as eqs 28/37 print",
+}
 
 
 def sqrtm_spd_2x2(a: cs.SX) -> cs.SX:
@@ -62,6 +76,7 @@ class Derivation:
     tau_standard: cs.SX
     tau_robust: cs.SX
     sigma_dot: cs.SX
+    variant: str = "exact"
 
     def functions(self) -> dict[str, cs.Function]:
         """The CasADi functions that are emitted as C, named ``<robot>_<what>``.
@@ -96,8 +111,16 @@ class Derivation:
         return {"law": law, "law_standard": std, "terms": terms}
 
 
-def derive(spec: RobotSpec, rb: RigidBodyModel | None = None) -> Derivation:
-    """Derive every quantity of the method for ``spec`` (n = 2: closed-form square root)."""
+def derive(
+    spec: RobotSpec, rb: RigidBodyModel | None = None, *, variant: str = "exact"
+) -> Derivation:
+    """Derive every quantity of the method for ``spec`` (n = 2: closed-form square root).
+
+    ``variant`` (see :data:`LAW_VARIANTS`) replaces the C of the robust law (eq 31) by a wrong
+    one, to build deliberately broken controllers; ``"exact"`` (the default) is what ships.
+    """
+    if variant not in LAW_VARIANTS:
+        raise PhforceError(f"unknown law variant {variant!r} (one of {', '.join(LAW_VARIANTS)})")
     rb = rb if rb is not None else build_rigid_body_model(spec)
     n, m = spec.n, spec.m
     if n != 2:
@@ -142,11 +165,15 @@ def derive(spec: RobotSpec, rb: RigidBodyModel | None = None) -> Derivation:
     v_std = -cs.vertcat(kf * f_err - f_star, ks * s_err)  # eq 16 with vext = 0
     mu = cs.vertcat(-sigma, cs.SX.zeros(n - m))  # eqs 32-33
     Tinv = inv_2x2(T)
-    v_ext = -Tinv @ (C @ (kpi * dU) + kpi * d2U_xdot) + mu  # eq 31, C at pi
     z = pi + kpi * dU  # eq 27
+    if variant != "exact":  # a deliberately wrong C in eq 31 (tests of the verifier)
+        C = _variant_c(variant, q, p_sym, pi_qp, M, qdot, J, Jinv, T, Tinv, C_skew, C_sym, z)
+    v_ext = -Tinv @ (C @ (kpi * dU) + kpi * d2U_xdot) + mu  # eq 31, C at pi
     sigma_dot = ksigma * T[:, :m].T @ z  # eq 34
-    tau_standard = J.T @ v_std  # eq 9
-    tau_robust = J.T @ (v_std + v_ext)
+    # gravity compensation u += g(q) (structurally zero for planar_elbow: vertical joint axes)
+    g = rb.gravity if rb.gravity is not None else cs.SX.zeros(n)
+    tau_standard = J.T @ v_std + g  # eq 9
+    tau_robust = J.T @ (v_std + v_ext) + g
 
     return Derivation(
         spec=spec,
@@ -170,4 +197,39 @@ def derive(spec: RobotSpec, rb: RigidBodyModel | None = None) -> Derivation:
         tau_standard=tau_standard,
         tau_robust=tau_robust,
         sigma_dot=sigma_dot,
+        variant=variant,
     )
+
+
+def _variant_c(
+    variant: str,
+    q: cs.SX,
+    p_sym: cs.SX,
+    pi_qp: cs.SX,
+    M: cs.SX,
+    qdot: cs.SX,
+    J: cs.SX,
+    Jinv: cs.SX,
+    T: cs.SX,
+    Tinv: cs.SX,
+    C_skew: cs.SX,
+    C_sym: cs.SX,
+    z: cs.SX,
+) -> cs.SX:
+    """The wrong C of a :data:`LAW_VARIANTS` entry other than "exact"."""
+    if variant == "cskew_flipped":
+        return -C_skew + C_sym
+    if variant == "csym_dropped":
+        return C_skew
+    TJt = T @ Jinv.T
+    if variant in ("eq45", "eq45_untransposed"):
+        # eq 44: E = 1/2 d(M^-1 p)/dq at fixed p; (d(M^-1 p)/dq)_ij = d(M^-1 p)_i / dq_j
+        e_jac = 0.5 * cs.substitute(cs.jacobian(inv_2x2(M) @ p_sym, q), p_sym, M @ qdot)
+        E = e_jac.T if variant == "eq45" else e_jac
+        G = TJt @ E @ J.T @ Tinv
+        return (G - G.T) + C_sym  # eq 45
+    if variant == "c_at_z":
+        # C_skew is linear in pi: C_skew(x, z) is eq 7 at the momentum p_z = J' T^-1 z behind z
+        dpi_dz = cs.substitute(cs.jacobian(pi_qp, q), p_sym, J.T @ Tinv @ z)
+        return TJt @ dpi_dz.T - dpi_dz @ Jinv @ T + C_sym
+    raise PhforceError(f"unknown law variant {variant!r}")

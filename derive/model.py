@@ -22,12 +22,17 @@ class RigidBodyModel:
     """Symbolic rigid-body quantities of the spec's joints.
 
     ``q`` is the SX joint vector; ``M`` the n x n joint-space mass matrix (CRBA); ``tool`` the
-    3-vector position of the end-effector frame origin in the base frame.
+    3-vector position of the end-effector frame origin in the task frame (``task.frame``, by
+    default the base frame); ``rotation`` the 3 x 3 orientation of the end-effector frame in the
+    task frame; ``gravity`` the n-vector gravity torque g(q) for the spec's gravity vector (so
+    that u = u_law + g(q) compensates it).
     """
 
     q: cs.SX
     M: cs.SX
     tool: cs.SX
+    rotation: cs.SX | None = None
+    gravity: cs.SX | None = None
 
 
 def build_rigid_body_model(spec: RobotSpec) -> RigidBodyModel:
@@ -37,7 +42,9 @@ def build_rigid_body_model(spec: RobotSpec) -> RigidBodyModel:
     # urdfdom (under adam) warns about the MuJoCo extension block; it is not part of the model
     urdf_text = re.sub(r"<mujoco>.*?</mujoco>", "", spec.urdf.read_text(), flags=re.S)
     try:
-        kd = KinDynComputations(urdf_text, list(spec.joints))
+        kd = KinDynComputations(
+            urdf_text, list(spec.joints), gravity=np.array([*spec.gravity, 0.0, 0.0, 0.0])
+        )
     except Exception as exc:  # adam raises a variety of parse errors
         raise SpecError(
             "urdf", f"adam-robotics cannot load the URDF: {exc}", str(spec.path)
@@ -47,16 +54,23 @@ def build_rigid_body_model(spec: RobotSpec) -> RigidBodyModel:
     base = cs.SX.eye(4)
     m_full = kd.mass_matrix(base, q)
     M = m_full[6:, 6:]
+    frame = spec.task.frame or spec.base_frame
     try:
         t_ee = kd.forward_kinematics(spec.ee_frame, base, q)
-        t_base = kd.forward_kinematics(spec.base_frame, base, q)
+        t_base = kd.forward_kinematics(frame, base, q)
     except Exception as exc:
+        field = "ee_frame" if frame == spec.base_frame else "task.frame"
         raise SpecError(
-            "ee_frame", f"adam-robotics cannot find the frame: {exc}", str(spec.path)
+            field, f"adam-robotics cannot find the frame: {exc}", str(spec.path)
         ) from None
-    # tool position in the base frame: R_b' (p_ee - p_b)
+    if cs.depends_on(cs.vec(t_base), q):
+        field = "base_frame" if frame == spec.base_frame else "task.frame"
+        raise SpecError(field, f"frame '{frame}' moves with the joints", str(spec.path))
+    # tool position and orientation in the task frame: R_b' (p_ee - p_b), R_b' R_ee
     tool = t_base[:3, :3].T @ (t_ee[:3, 3] - t_base[:3, 3])
-    return RigidBodyModel(q=q, M=M, tool=tool)
+    rotation = t_base[:3, :3].T @ t_ee[:3, :3]
+    gravity = kd.gravity_term(base, q)[6:] if spec.gravity_compensation else cs.SX.zeros(n)
+    return RigidBodyModel(q=q, M=M, tool=tool, rotation=rotation, gravity=gravity)
 
 
 def crosscheck_with_pinocchio(
@@ -70,12 +84,19 @@ def crosscheck_with_pinocchio(
 
     pmodel = pin.buildModelFromUrdf(str(spec.urdf))
     pdata = pmodel.createData()
+    pmodel.gravity.linear[:] = np.array(spec.gravity)
     ee = pmodel.getFrameId(spec.ee_frame)
-    base = pmodel.getFrameId(spec.base_frame)
-    f = cs.Function("rb", [model.q], [model.M, model.tool])
+    base = pmodel.getFrameId(spec.task.frame or spec.base_frame)
+    rot = model.rotation if model.rotation is not None else cs.SX.eye(3)
+    grav = model.gravity if model.gravity is not None else cs.SX.zeros(spec.n)
+    f = cs.Function("rb", [model.q], [model.M, model.tool, rot, grav])
     rng = np.random.default_rng(seed)
     lo, hi = np.array(spec.q_min), np.array(spec.q_max)
     worst = {"mass_matrix": 0.0, "tool_position": 0.0}
+    if model.rotation is not None:
+        worst["tool_rotation"] = 0.0
+    if model.gravity is not None and spec.gravity_compensation:
+        worst["gravity_torque"] = 0.0
     idx = [pmodel.joints[pmodel.getJointId(j)].idx_q for j in spec.joints]
     for _ in range(samples):
         q = rng.uniform(lo, hi)
@@ -87,7 +108,16 @@ def crosscheck_with_pinocchio(
         pin.framesForwardKinematics(pmodel, pdata, qp)
         ob, oe = pdata.oMf[base], pdata.oMf[ee]
         tool_ref = ob.rotation.T @ (oe.translation - ob.translation)
-        m_cs, tool_cs = (np.array(v).squeeze() for v in f(q))
+        m_cs, tool_cs, rot_cs, g_cs = (np.array(v).squeeze() for v in f(q))
+        if "tool_rotation" in worst:
+            rot_ref = ob.rotation.T @ oe.rotation
+            worst["tool_rotation"] = max(worst["tool_rotation"], np.abs(rot_cs - rot_ref).max())
+        if "gravity_torque" in worst:
+            g_ref = pin.computeGeneralizedGravity(pmodel, pdata, qp)[idx]
+            scale = max(np.linalg.norm(g_ref), 1e-9 * max(1.0, np.abs(m_ref).max()))
+            worst["gravity_torque"] = max(
+                worst["gravity_torque"], np.linalg.norm(np.atleast_1d(g_cs) - g_ref) / scale
+            )
         worst["mass_matrix"] = max(
             worst["mass_matrix"], np.linalg.norm(m_cs - m_ref) / np.linalg.norm(m_ref)
         )

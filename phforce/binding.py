@@ -22,7 +22,64 @@ STATUS = {
     -2: "PHF_ERR_WORK",
     -3: "PHF_ERR_NONFINITE",
     -4: "PHF_ERR_EVAL",
+    -5: "PHF_ERR_FORCE_RANGE",
+    -6: "PHF_ERR_SINGULAR",
 }
+#: Positive status flags (OR-ed): phf_step's limits and the monitor's flag.
+LIMIT_FLAGS = {1: "PHF_LIMIT_TAU", 2: "PHF_LIMIT_RATE", 4: "PHF_LIMIT_SIGMA", 8: "PHF_MONITOR_FLAG"}
+
+PHF_MAX_N = 8
+PHF_MAX_M = 8
+
+
+def status_name(status: int) -> str:
+    """A status code's name; positive flags as ``PHF_LIMIT_TAU|PHF_LIMIT_RATE``."""
+    if status > 0:
+        return "|".join(v for k, v in LIMIT_FLAGS.items() if status & k) or str(status)
+    return STATUS.get(status, str(status))
+
+
+class Limits(ctypes.Structure):
+    """phf_limits (phforce.h): cond_J_max, force_range, sigma_max, tau_max, tau_rate_max and the
+    safe damping D."""
+
+    _fields_ = [
+        ("cond_J_max", ctypes.c_double),
+        ("force_range", ctypes.c_double * PHF_MAX_M),
+        ("sigma_max", ctypes.c_double * PHF_MAX_M),
+        ("tau_max", ctypes.c_double * PHF_MAX_N),
+        ("tau_rate_max", ctypes.c_double * PHF_MAX_N),
+        ("damping", ctypes.c_double * PHF_MAX_N),
+    ]
+
+
+class MonitorConfig(ctypes.Structure):
+    """phf_monitor_config (phforce.h)."""
+
+    _fields_ = [
+        ("k_hat", ctypes.c_double * PHF_MAX_M),
+        ("d_hat", ctypes.c_double * PHF_MAX_M),
+        ("tol_abs", ctypes.c_double),
+        ("tol_rel", ctypes.c_double),
+    ]
+
+
+class Monitor(ctypes.Structure):
+    """phf_monitor (phforce.h)."""
+
+    _fields_ = [
+        ("config", MonitorConfig),
+        ("jcl", ctypes.c_double),
+        ("parts", ctypes.c_double * 3),
+        ("increase", ctypes.c_double),
+        ("bound", ctypes.c_double),
+        ("worst_excess", ctypes.c_double),
+        ("updates", ctypes.c_ulong),
+        ("flagged", ctypes.c_ulong),
+        ("y", ctypes.c_double * PHF_MAX_N),
+        ("tau_prev", ctypes.c_double * PHF_MAX_N),
+        ("have_prev", ctypes.c_double),
+    ]
 
 
 class _Model(ctypes.Structure):
@@ -41,6 +98,10 @@ class _Model(ctypes.Structure):
         ("default_params", _DP),
         ("period_s", ctypes.c_double),
         ("fdot_cutoff_hz", ctypes.c_double),
+        ("jacobian", _FN),
+        ("energy", _FN),
+        ("limits", ctypes.POINTER(Limits)),
+        ("monitor", ctypes.POINTER(MonitorConfig)),
     ]
 
 
@@ -86,6 +147,22 @@ class CController:
         L.phf_sigma.restype = _DP
         L.phf_fdot.argtypes = [ctypes.c_void_p]
         L.phf_fdot.restype = _DP
+        L.phf_set_limits.argtypes = [ctypes.c_void_p, ctypes.POINTER(Limits)]
+        L.phf_get_limits.argtypes = [ctypes.c_void_p]
+        L.phf_get_limits.restype = ctypes.POINTER(Limits)
+        L.phf_cond_J.argtypes = [ctypes.c_void_p]
+        L.phf_cond_J.restype = ctypes.c_double
+        L.phf_energy.argtypes = [ctypes.c_void_p, _DP, _DP, _DP, _DP, _DP, _DP, _DP, _DP, _DP]
+        L.phf_monitor_init.argtypes = [ctypes.POINTER(Monitor), ctypes.c_void_p]
+        L.phf_monitor_update.argtypes = [
+            ctypes.POINTER(Monitor),
+            ctypes.c_void_p,
+            _DP,
+            _DP,
+            _DP,
+            _DP,
+            ctypes.c_double,
+        ]
         self._ctrl = ctypes.create_string_buffer(L.phf_controller_size())
         work_bytes = L.phf_work_size(ctypes.cast(self._model_ptr, ctypes.c_void_p))
         self._work = np.zeros(max(1, -(-work_bytes // 8)), dtype=np.float64)
@@ -107,7 +184,7 @@ class CController:
     @staticmethod
     def _check(status: int, what: str) -> None:
         if status != 0:
-            raise PhforceError(f"{what} returned {STATUS.get(status, status)}")
+            raise PhforceError(f"{what} returned {status_name(status)}")
 
     @staticmethod
     def _vec(v: object, size: int) -> np.ndarray:
@@ -134,18 +211,15 @@ class CController:
         self._check(self.lib.phf_reset(self._ctrl), "phf_reset")
 
     def step(self, q: np.ndarray, qdot: np.ndarray, f: np.ndarray, dt: float) -> np.ndarray:
-        """One servo step (phf_step): returns tau; sigma and the estimator advance."""
-        n, m = self.n, self.m
-        status = self.lib.phf_step(
-            self._ctrl,
-            _ptr(self._vec(q, n)),
-            _ptr(self._vec(qdot, n)),
-            _ptr(self._vec(f, m)),
-            float(dt),
-            _ptr(self._tau),
-        )
-        self._check(status, "phf_step")
-        return self._tau.copy()
+        """One servo step (phf_step): returns tau; sigma and the estimator advance.
+
+        Raises PhforceError on a fault (a negative status: the safe torque was output); a
+        positive status (a limit acted) is not an error: see :meth:`step_status`.
+        """
+        status, tau = self.step_status(q, qdot, f, dt)
+        if status < 0:
+            self._check(status, "phf_step")
+        return tau
 
     def step_status(
         self, q: np.ndarray, qdot: np.ndarray, f: np.ndarray, dt: float
@@ -206,6 +280,93 @@ class CController:
         )
         self._check(status, "phf_terms")
         return {k: np.ascontiguousarray(v) for k, v in out.items()}
+
+    @property
+    def limits(self) -> Limits:
+        """A copy of the limits phf_step applies (phf_get_limits)."""
+        return Limits.from_buffer_copy(self.lib.phf_get_limits(self._ctrl).contents)
+
+    def set_limits(self, limits: Limits) -> None:
+        """Replace the limits (phf_set_limits); PhforceError when one is out of range."""
+        self._check(self.lib.phf_set_limits(self._ctrl, ctypes.byref(limits)), "phf_set_limits")
+
+    def unlimited(self) -> None:
+        """Disable every limit (+inf) except the safe damping: phf_step returns the plain law."""
+        lim = self.limits
+        lim.cond_J_max = np.inf
+        for i in range(self.m):
+            lim.force_range[i] = lim.sigma_max[i] = np.inf
+        for i in range(self.n):
+            lim.tau_max[i] = lim.tau_rate_max[i] = np.inf
+        self.set_limits(lim)
+
+    @property
+    def cond_J(self) -> float:
+        """cond_2(J) at the last step's q (phf_cond_J)."""
+        return float(self.lib.phf_cond_J(self._ctrl))
+
+    def energy(
+        self,
+        q: np.ndarray,
+        qdot: np.ndarray,
+        f: np.ndarray,
+        sigma: np.ndarray,
+        k_hat: np.ndarray,
+        d_hat: np.ndarray,
+    ) -> tuple[float, np.ndarray, np.ndarray]:
+        """Online closed-loop energy (phf_energy): (Jcl, parts (3), y = J^-1 T z (n))."""
+        n, m = self.n, self.m
+        jcl = np.zeros(1)
+        parts = np.zeros(3)
+        y = np.zeros(n)
+        status = self.lib.phf_energy(
+            self._ctrl,
+            _ptr(self._vec(q, n)),
+            _ptr(self._vec(qdot, n)),
+            _ptr(self._vec(f, m)),
+            _ptr(self._vec(sigma, m)),
+            _ptr(self._vec(k_hat, m)),
+            _ptr(self._vec(d_hat, m)),
+            _ptr(jcl),
+            _ptr(parts),
+            _ptr(y),
+        )
+        self._check(status, "phf_energy")
+        return float(jcl[0]), parts, y
+
+    def monitor(self) -> Monitor:
+        """A passivity monitor initialised with the model's [monitor] defaults."""
+        mon = Monitor()
+        self._check(
+            self.lib.phf_monitor_init(
+                ctypes.byref(mon), ctypes.cast(self._model_ptr, ctypes.c_void_p)
+            ),
+            "phf_monitor_init",
+        )
+        return mon
+
+    def monitor_update(
+        self,
+        mon: Monitor,
+        q: np.ndarray,
+        qdot: np.ndarray,
+        f: np.ndarray,
+        tau: np.ndarray,
+        dt: float,
+    ) -> int:
+        """phf_monitor_update after a step: PHF_OK (0), PHF_MONITOR_FLAG (8) or an error code."""
+        n, m = self.n, self.m
+        return int(
+            self.lib.phf_monitor_update(
+                ctypes.byref(mon),
+                self._ctrl,
+                _ptr(self._vec(q, n)),
+                _ptr(self._vec(qdot, n)),
+                _ptr(self._vec(f, m)),
+                _ptr(self._vec(tau, n)),
+                float(dt),
+            )
+        )
 
     @property
     def sigma(self) -> np.ndarray:

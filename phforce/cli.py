@@ -56,6 +56,76 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0 if ok else 1
 
 
+def cmd_export_plant(args: argparse.Namespace) -> int:
+    """Write the spec's MuJoCo plant as MJCF (for C programs: examples/rt_loop)."""
+    from phforce.export import export_plant_xml
+    from phforce.spec import load_spec
+
+    path = export_plant_xml(load_spec(args.spec), Path(args.file))
+    console.print(f"[bold green]ok[/bold green] wrote {path}")
+    return 0
+
+
+def cmd_workspace(args: argparse.Namespace) -> int:
+    """Scan the spec's declared joint region for singularities (cond(J), sigma_min(J))."""
+    import json
+
+    from phforce.spec import load_spec
+    from phforce.workspace import scan_workspace
+
+    report = scan_workspace(load_spec(args.spec), samples=args.samples, seed=args.seed)
+    console.print(report.summary())
+    q = ", ".join(f"{v:.3f}" for v in report.q_cond_J_max)
+    console.print(f"largest cond(J) at q = [{q}]")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(report.as_dict(), indent=2) + "\n")
+    if not report.passed:
+        raise CheckFailed(
+            f"cond(J) reaches {report.cond_J_max:.3g} in the workspace, above safety.cond_J_max "
+            f"= {report.cond_J_limit:.3g}"
+        )
+    return 0
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    """Run benchmarks/bench_*.py (phforce step time, Pinocchio C++ baseline); merge the JSON."""
+    import json
+
+    from phforce.bench import run_bench
+
+    doc = run_bench(args.parts or None, Path(args.json), log=_log)
+    console.print_json(json.dumps(doc))
+    console.print(f"[bold green]ok[/bold green] wrote {args.json}")
+    return 0
+
+
+def cmd_verify(args: argparse.Namespace) -> int:
+    """Check the passivity proof of the compiled controller on one spec; report (verify.py)."""
+    from phforce.spec import load_spec
+    from phforce.verify import VerifyOptions, run_verify, write_json, write_report
+
+    spec = load_spec(args.spec)
+    opts = VerifyOptions(
+        samples=args.samples,
+        seed=args.seed,
+        skip=frozenset(args.skip or ()),
+        lib=Path(args.lib) if args.lib else None,
+        out_dir=Path(args.out) if args.out else None,
+        workers=args.workers,
+        executor=args.executor,
+        address=args.address,
+    )
+    doc = run_verify(spec, opts, console)
+    if args.json:
+        write_json(doc, Path(args.json))
+        console.print(f"json: {args.json}")
+    if args.report:
+        write_report(doc, Path(args.report))
+        console.print(f"report: {args.report}")
+    return 0 if doc["passed"] else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``phforce``."""
     p = argparse.ArgumentParser(
@@ -77,6 +147,43 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--json", help="write the results as JSON to this file")
     m.add_argument("--samples", type=int, default=1000, help="states sampled by the checks")
     m.set_defaults(func=cmd_demo)
+    x = sub.add_parser("export-plant", help="write the spec's MuJoCo plant as MJCF (for C)")
+    x.add_argument("spec", help="spec file (TOML) or the name of a shipped robot")
+    x.add_argument("file", help="MJCF file to write (e.g. build/planar_elbow_plant.xml)")
+    x.set_defaults(func=cmd_export_plant)
+    w = sub.add_parser("workspace", help="scan the spec's joint region: cond(J), sigma_min(J)")
+    w.add_argument("spec", help="spec file (TOML) or the name of a shipped robot")
+    w.add_argument("--samples", type=int, default=2000, help="configurations sampled")
+    w.add_argument("--seed", type=int, default=0)
+    w.add_argument("--json", help="write the report as JSON to this file")
+    w.set_defaults(func=cmd_workspace)
+    b = sub.add_parser("bench", help="step-time benchmark and the Pinocchio C++ baseline")
+    b.add_argument("parts", nargs="*", help="step, pinocchio (default: both)")
+    b.add_argument("--json", default="phforce-out/bench/bench.json", help="JSON file to write")
+    b.set_defaults(func=cmd_bench)
+    v = sub.add_parser("verify", help="check the passivity proof on the compiled controller")
+    v.add_argument("spec", help="spec file (TOML) or the name of a shipped robot")
+    v.add_argument("--samples", type=int, default=10_000, help="states sampled (default 10000)")
+    v.add_argument("--seed", type=int, default=0, help="seed of the sampled states")
+    v.add_argument("--json", help="write the results as JSON to this file")
+    v.add_argument("--report", help="write the Markdown report to this file")
+    v.add_argument("--out", help="folder for the library and plots (phforce-out/verify/<robot>)")
+    v.add_argument("--lib", help="verify this compiled library instead of the spec's")
+    v.add_argument(
+        "--skip",
+        action="append",
+        choices=("checks", "casadi", "symbolic", "audit", "discrete", "envelope"),
+        help="skip a section (repeatable)",
+    )
+    v.add_argument("--workers", type=int, default=2, help="envelope workers (default 2)")
+    v.add_argument(
+        "--executor",
+        default="process",
+        choices=("process", "serial", "dask", "ray"),
+        help="envelope executor (dask, ray: optional extras)",
+    )
+    v.add_argument("--address", help="dask scheduler / ray cluster address")
+    v.set_defaults(func=cmd_verify)
     return p
 
 

@@ -37,6 +37,8 @@ class RunMetrics:
     angle_error_final_deg: float
     recovery_time_s: float | None
     max_force_error_after_push_N: float
+    #: |s - s*| of the free lengths (cartesian/pose tasks), mm; 0 when every s is an angle
+    position_error_final_mm: float = 0.0
 
     def as_dict(self) -> dict[str, float | None]:
         """JSON-ready form."""
@@ -48,11 +50,29 @@ def force_error(spec: RobotSpec, sim: SimResult) -> np.ndarray:
     return np.linalg.norm(sim.f - np.array(spec.f_star), axis=1)
 
 
+def _free_split(spec: RobotSpec) -> tuple[list[int], list[int]]:
+    """Indices into s of the free angles and of the free lengths."""
+    from phforce.spec import ANGULAR_COORDINATES
+
+    free = spec.task.names[spec.m :]
+    angles = [i for i, c in enumerate(free) if c in ANGULAR_COORDINATES]
+    return angles, [i for i in range(len(free)) if i not in angles]
+
+
 def angle_error_deg(spec: RobotSpec, sim: SimResult) -> np.ndarray:
-    """|s - s*| in degrees, wrapped to (-180, 180]."""
-    ds = sim.x[:, spec.m :] - np.array(spec.s_star)
+    """|s - s*| over the free angles in degrees, wrapped to (-180, 180] (pose: the rotation vector
+    error, i.e. the angle between R and R_ref when s* = 0); zeros when no free coordinate is one."""
+    angles, _ = _free_split(spec)
+    ds = sim.x[:, spec.m :][:, angles] - np.array(spec.s_star)[angles]
     ds = (ds + math.pi) % (2 * math.pi) - math.pi
     return np.degrees(np.linalg.norm(ds, axis=1))
+
+
+def position_error_mm(spec: RobotSpec, sim: SimResult) -> np.ndarray:
+    """|s - s*| over the free lengths (cartesian/pose positions), mm; zeros when there are none."""
+    _, lengths = _free_split(spec)
+    ds = sim.x[:, spec.m :][:, lengths] - np.array(spec.s_star)[lengths]
+    return 1e3 * np.linalg.norm(ds, axis=1)
 
 
 def run_metrics(spec: RobotSpec, sim: SimResult, band: float = 0.01) -> RunMetrics:
@@ -78,6 +98,7 @@ def run_metrics(spec: RobotSpec, sim: SimResult, band: float = 0.01) -> RunMetri
         angle_error_final_deg=float(ang[last].mean()),
         recovery_time_s=recovery,
         max_force_error_after_push_N=float(err[after].max()) if after.any() else 0.0,
+        position_error_final_mm=float(position_error_mm(spec, sim)[last].mean()),
     )
 
 
@@ -135,9 +156,14 @@ def plot_force_error(spec: RobotSpec, runs: dict[str, SimResult], path: Path) ->
             + (" (eq 16)" if mode == "standard" else " with integral action (eqs 31-34)")
         )
         ax.legend(loc="upper right", fontsize=8)
+    lengths = bool(_free_split(spec)[1])
     for mode, sim in runs.items():
-        axes[2].plot(sim.t, angle_error_deg(spec, sim), lw=1.0, label=mode)
-    axes[2].set_ylabel("|s - s*| (deg)")
+        axes[2].plot(sim.t, angle_error_deg(spec, sim), lw=1.0, label=f"{mode}, angle (deg)")
+        if lengths:
+            axes[2].plot(
+                sim.t, position_error_mm(spec, sim), lw=1.0, ls="--", label=f"{mode}, position (mm)"
+            )
+    axes[2].set_ylabel("|s - s*| (deg, mm)" if lengths else "|s - s*| (deg)")
     axes[2].set_xlabel("time (s)")
     axes[2].legend(loc="upper right", fontsize=8)
     axes[2].set_yscale("log")
@@ -199,6 +225,10 @@ def run_demo(
         "[dim]·[/dim] MuJoCo model matches Pinocchio: "
         + ", ".join(f"{k} {v:.1e}" for k, v in consistency.items())
     )
+    from phforce.workspace import scan_workspace
+
+    workspace = scan_workspace(spec, samples=min(samples, 500))
+    console.print(f"[dim]·[/dim] workspace {workspace.summary()}")
 
     q0 = target_configuration(spec, ref)
     runs: dict[str, SimResult] = {}
@@ -228,7 +258,11 @@ def run_demo(
         and rob.recovery_time_s < 3.0,
         "robust |s - s*| <= 1 deg": rob.angle_error_final_deg <= 1.0,
         "emitted C equals generated/": not diff,
+        "workspace cond(J) below safety.cond_J_max": workspace.passed,
     }
+
+    if _free_split(spec)[1]:
+        goals["robust |s - s*| <= 1 mm (free positions)"] = rob.position_error_final_mm <= 1.0
 
     table = Table(title=f"{spec.name}: results")
     table.add_column("quantity")
@@ -246,6 +280,12 @@ def run_demo(
         f"{std.angle_error_final_deg:.4g} deg",
         f"{rob.angle_error_final_deg:.4g} deg",
     )
+    if _free_split(spec)[1]:
+        table.add_row(
+            "final position error (mean, last 1 s)",
+            f"{std.position_error_final_mm:.4g} mm",
+            f"{rob.position_error_final_mm:.4g} mm",
+        )
     table.add_row("recovery after push (to 1 % of f*)", srec, rec)
     table.add_row(
         "peak force error after push",
@@ -287,6 +327,7 @@ def run_demo(
             "proof_checks_detail": {k: c.as_dict() for k, c in checks.items()},
             "symbolic_proofs": symbolic,
             "model_consistency_mujoco_vs_pinocchio": consistency,
+            "workspace": workspace.as_dict(),
             "emitted_matches_generated": not diff,
             "instructions": build.emitted.instructions,
             "goals": goals,

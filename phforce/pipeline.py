@@ -12,8 +12,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from phforce.codegen.build import compile_shared
-from phforce.codegen.emit import EmitResult, emit_robot
-from phforce.derive.law import derive
+from phforce.codegen.emit import EmitResult
+from phforce.codegen.kernels import emit_any
+from phforce.derive.general import derive_any
 from phforce.derive.model import build_rigid_body_model, crosscheck_with_pinocchio
 from phforce.paths import generated_dir
 from phforce.spec import RobotSpec, check_against_urdf, load_spec, shipped_robots
@@ -45,14 +46,19 @@ def emit_spec(spec: RobotSpec, gen_dir: Path, log: Log = _quiet) -> tuple[EmitRe
     log(f"spec {spec.path.name}: valid ({spec.n} joints, m = {spec.m}, task {spec.task.kind})")
     rb = build_rigid_body_model(spec)
     model_check = crosscheck_with_pinocchio(spec, rb)
-    derivation = derive(spec, rb)
+    derivation = derive_any(spec, rb)  # closed form (n = 2) or kernels ([derive] law)
     seconds["derive"] = time.perf_counter() - t0
     log(
-        "derived M(q), x(q), J, T, pi, C_skew, C_sym and both laws "
-        f"(M and tool position match Pinocchio to {max(model_check.values()):.1e})"
+        (
+            "derived the kernels k0 (x, J, M, g) and kda (their derivatives); T, pi and C run in "
+            "the C runtime "
+            if spec.law == "kernels"
+            else "derived M(q), x(q), J, T, pi, C_skew, C_sym and both laws "
+        )
+        + f"(model matches Pinocchio to {max(model_check.values()):.1e})"
     )
     t0 = time.perf_counter()
-    emitted = emit_robot(spec, derivation, gen_dir)
+    emitted = emit_any(spec, derivation, gen_dir)
     seconds["emit"] = time.perf_counter() - t0
     ops = ", ".join(f"{k} {v}" for k, v in emitted.instructions.items())
     log(f"emitted C into {gen_dir} (SX instructions: {ops})")

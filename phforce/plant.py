@@ -1,27 +1,44 @@
-"""The MuJoCo validation plant: the spec's robot, built from its URDF, pulling an elastic chain.
+"""The MuJoCo validation plant: the spec's robot, from its URDF, pulling an elastic environment.
 
 The plant is independent of the derived model (no CasADi, nothing from ``phforce.derive`` or
-``phforce.codegen``): MuJoCo integrates the rigid-body dynamics of the URDF, the chain is a MuJoCo
-spatial tendon, the force is read from a MuJoCo force sensor. It is built with the MjSpec API:
+``phforce.codegen``): MuJoCo integrates the rigid-body dynamics of the URDF, the environment is a
+MuJoCo spatial tendon or an ideal axis spring, the force is read from MuJoCo force/torque sensors.
+It is built with the MjSpec API:
 
 * the URDF is loaded with :meth:`mujoco.MjSpec.from_file` (its ``<mujoco><compiler
   fusestatic="false"/></mujoco>`` block keeps the fixed end-effector link a body);
 * joint damping is the diagonal of the spec's B, armature and friction loss are 0, contacts are
-  disabled, the timestep is ``simulation.physics_dt_s``, gravity stays on;
-* a site ``phf_tool`` at the origin of the body ``ee_frame``, a site ``phf_anchor`` on the world
-  body at ``task.anchor``, a spatial tendon ``phf_chain`` between them with stiffness k =
-  ``environment.stiffness``, rest length L0 = ``environment.rest_length`` and no damping
-  (V = 1/2 k (L - L0)^2, L the distance between the sites), and a ``force`` sensor ``phf_force``
-  at ``phf_tool``.
+  disabled, the timestep is ``simulation.physics_dt_s``, gravity is on (``dynamics.gravity``, in
+  the world frame; the controller compensates it from its own model, the plant does not help);
+* a site ``phf_tool`` at the origin of the body ``ee_frame``, and ``force`` and ``torque``
+  sensors ``phf_force``/``phf_torque`` at it;
+* the elastic environment, V = 1/2 k sum_i (r_i - L0)^2 with k = ``environment.stiffness`` and
+  L0 = ``environment.rest_length``, depends on the task's constrained coordinates r only (the
+  paper's lossless environment, eqs 3, 12-13), and is realised according to the task type:
+
+  - ``polar``/``spherical`` with r = the distance to ``task.anchor`` (m = 1): a site
+    ``phf_anchor`` at the anchor (on the task frame's body) and a spatial tendon ``phf_chain``
+    from it to ``phf_tool``, stiffness k, rest length L0, no damping (the paper's elastic chain;
+    L = the 3-D distance, equal to the polar r when the tool moves in the anchor's plane);
+  - ``cartesian``/``pose`` with r among the position coordinates x, y, z of the task frame: an
+    ideal spring along each constrained axis (think of a sprung plate on a frictionless slide),
+    V = 1/2 k (r_i - L0)^2: its rest position is r_i = L0 and it exerts no force along the free
+    coordinates and no torque. MuJoCo has no element for a fixed-direction spring whose force
+    its force sensor sees (actuator and tendon forces enter joint space; the sensor sees body
+    wrenches), so the plant applies the spring force -k (r_i - L0) e_i at the tool site as an
+    external wrench (``xfrc_applied``), computed from MuJoCo's kinematics at every substep
+    (explicit, like MuJoCo's own passive tendon spring).
 
 Sign and timing of the measured force (eqs 12-13). MuJoCo's force sensor gives the force that the
 parent body (the arm) exerts on the sensor site's body (the tool), in the site frame. It is
-rotated to the world frame with the site rotation and projected on the unit vector u_r pointing
-from the anchor to the tool (in the task plane). At rest that force balances the chain's pull on
-the tool, so f = +k (r - L0) when the chain is stretched: f is the force the robot applies to the
-environment, dV/dr. Like a real wrist sensor it also sees whatever else acts on the tool body: the
-push while it lasts (projected on u_r) and the tool's own inertia, m_tool a.u_r (1 g on
-planar_elbow: about 2e-4 relative when released from rest, zero in static equilibrium).
+rotated to the world frame with the site rotation and projected on the gradient g_i = dr_i/dp of
+each constrained coordinate with respect to the tool position p (a unit vector: from the anchor
+to the tool in the task plane or in space, or the task frame's axis), f_i = g_i' F. At rest that
+force balances the environment's pull on the tool, so f = +k (r - L0) when the spring is
+stretched: f is the force the robot applies to the environment, dV/dr. Like a real wrist sensor
+it also sees whatever else acts on the tool body: the push while it lasts (projected on g) and
+the tool's own inertia, m_tool a.g (1 g on planar_elbow: about 2e-4 relative when released from
+rest; the shipped 6-DOF arms' tool frames are massless links, zero).
 
 The sensor is an acceleration-stage quantity. :meth:`Plant.reset` and :meth:`Plant.step` both end
 with ``mujoco.mj_forward`` at the current state, with the forces applied at that instant (the
@@ -42,12 +59,18 @@ import mujoco
 import numpy as np
 
 from phforce.errors import ModelMismatchError, PhforceError
-from phforce.spec import PLANES, RobotSpec
+from phforce.spec import PLANES, RobotSpec, TaskSpec, rpy_matrix
 
 TOOL_SITE = "phf_tool"
 ANCHOR_SITE = "phf_anchor"
 CHAIN_TENDON = "phf_chain"
 FORCE_SENSOR = "phf_force"
+TORQUE_SENSOR = "phf_torque"
+#: Task types whose constrained coordinate is the distance to the anchor (an elastic chain).
+DISTANCE_TASKS = ("polar", "spherical")
+#: Task types whose constrained coordinates may be position components (axis springs).
+AXIS_TASKS = ("cartesian", "pose")
+_AXES = {"x": 0, "y": 1, "z": 2}
 
 _DEFAULT_PHYSICS_DT_S = 0.001
 _INSTABILITY_WARNINGS = (
@@ -81,15 +104,94 @@ def _diagonal_damping(spec: RobotSpec) -> list[float]:
     return [float(v) for v in np.diag(b)]
 
 
+def rotation_vector(rot: np.ndarray) -> np.ndarray:
+    """The rotation vector (axis times angle, |angle| <= pi) of a rotation matrix, via the unit
+    quaternion (MuJoCo's mju_mat2Quat); exact near the identity (no 0/0)."""
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.ascontiguousarray(rot, dtype=float).reshape(9))
+    w, v = quat[0], quat[1:]
+    if w < 0.0:  # the same rotation; angle in [0, pi]
+        w, v = -w, -v
+    s = math.sqrt(float(v @ v))
+    if s < 1e-12:
+        return 2.0 * v / w
+    return (2.0 * math.atan2(s, w) / s) * v
+
+
+def natural_task_coordinates(task: TaskSpec, pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
+    """The task's natural coordinates (``task.coordinates``) of a tool pose in the task frame.
+
+    ``pos`` is the tool origin and ``rot`` its orientation, both relative to the task frame.
+    polar: (distance, angle) of pos - anchor in ``plane``; spherical: (distance, azimuth about z,
+    elevation from the xy plane) of pos - anchor; cartesian: pos[axes]; pose: (pos, the rotation
+    vector of R_ref' rot). An implementation independent of ``phforce.derive``.
+    """
+    if task.kind == "polar":
+        i, j = PLANES[task.plane]
+        dx, dy = pos[i] - task.anchor[i], pos[j] - task.anchor[j]
+        return np.array([math.hypot(dx, dy), math.atan2(dy, dx)])
+    if task.kind == "spherical":
+        d = pos - np.asarray(task.anchor)
+        horizontal = math.hypot(d[0], d[1])
+        return np.array(
+            [
+                math.sqrt(horizontal**2 + d[2] ** 2),
+                math.atan2(d[1], d[0]),
+                math.atan2(d[2], horizontal),
+            ]
+        )
+    if task.kind == "cartesian":
+        return np.array([pos[_AXES[a]] for a in task.coordinates])
+    if task.kind == "pose":
+        r_ref = np.array(rpy_matrix(task.reference_rpy))
+        return np.concatenate([pos, rotation_vector(r_ref.T @ rot)])
+    raise PhforceError(f"the plant has no task coordinates for task type '{task.kind}'")
+
+
+def environment_kind(spec: RobotSpec) -> str:
+    """How the plant realises the spec's environment: ``"chain"`` (a spatial tendon to the anchor,
+    r = the distance) or ``"axis"`` (ideal springs along the constrained position axes).
+
+    PhforceError when the task's constrained coordinates are neither (e.g. an angle).
+    """
+    task = spec.task
+    constrained = task.names[: task.m]
+    if task.kind in DISTANCE_TASKS:
+        if task.m != 1:
+            raise PhforceError(
+                f"spec '{spec.name}' has m = {task.m}: the MuJoCo plant models one elastic chain "
+                "along r (m = 1)"
+            )
+        if constrained != ("distance",):
+            raise PhforceError(
+                f"spec '{spec.name}': the MuJoCo plant models the {task.kind} task's environment "
+                f'as an elastic chain along the distance (constrained = ["distance"]), not '
+                f"{list(constrained)}"
+            )
+        return "chain"
+    if task.kind in AXIS_TASKS:
+        bad = [c for c in constrained if c not in _AXES]
+        if bad:
+            raise PhforceError(
+                f"spec '{spec.name}': the MuJoCo plant models springs along position axes only; "
+                f"constrained coordinates {bad} are orientations"
+            )
+        return "axis"
+    raise PhforceError(f"spec '{spec.name}': no MuJoCo environment for task type '{task.kind}'")
+
+
 class Plant:
     """The MuJoCo model of a spec's robot and its elastic environment, with the simulated sensors.
 
     ``force_offset`` overrides ``simulation.force_offset`` (the calibration error d, length m, along
-    +r); ``push=False`` switches the push of ``simulation.push_*`` off.
+    +r); ``push=False`` switches the push of ``simulation.push_*`` off. ``check=True`` (default)
+    runs :func:`check_model_consistency` on a few configurations before the plant is used.
 
     Attributes: ``model``/``data`` (MuJoCo), ``spec``, ``n``, ``m``, ``dt`` (physics step, s),
-    ``force_offset`` (d, shape (m,)), ``push_force`` (world frame, N), ``push_window`` ((start,
-    end) in s, or None when off), ``tool_site``, ``anchor_site``, ``tool_body`` (MuJoCo ids).
+    ``environment`` ("chain" or "axis", see :func:`environment_kind`), ``force_offset`` (d, shape
+    (m,)), ``push_force`` (world frame, N), ``push_window`` ((start, end) in s, or None when off),
+    ``tool_site``, ``anchor_site`` (-1 without a chain), ``tool_body``, ``frame_body`` (the task
+    frame's body) (MuJoCo ids).
     """
 
     def __init__(
@@ -98,17 +200,14 @@ class Plant:
         *,
         force_offset: np.ndarray | None = None,
         push: bool = True,
+        check: bool = True,
     ) -> None:
         if spec.environment is None:
             raise PhforceError(
-                f"spec '{spec.name}' has no [environment] table: the plant needs the chain's "
-                "stiffness and rest length"
+                f"spec '{spec.name}' has no [environment] table: the plant needs the "
+                "environment's stiffness and rest length"
             )
-        if spec.m != 1:
-            raise PhforceError(
-                f"spec '{spec.name}' has m = {spec.m}: the MuJoCo plant models one elastic chain "
-                "along r (m = 1)"
-            )
+        self.environment = environment_kind(spec)
         self.spec = spec
         self.n = spec.n
         self.m = spec.m
@@ -121,7 +220,7 @@ class Plant:
         if d.shape != (self.m,) or not np.all(np.isfinite(d)):
             raise PhforceError(f"force_offset must be {self.m} finite numbers, got {d!r}")
         self.force_offset = d.copy()
-        self._d_r = float(d[0])
+        self._offset_active = bool(np.any(d != 0.0))
 
         self.push_force = np.zeros(3) if sim is None else np.asarray(sim.push_force, dtype=float)
         self._push_k: tuple[int, int] | None = None
@@ -132,36 +231,51 @@ class Plant:
             self._push_k = (k0, k1)
             self.push_window = (k0 * self.dt, k1 * self.dt)
 
+        self._frame_name = spec.task.frame or spec.base_frame
         self.model = self._build(spec)
         self.data = mujoco.MjData(self.model)
         m_, d_ = self.model, self.data
         self.tool_site = mujoco.mj_name2id(m_, mujoco.mjtObj.mjOBJ_SITE, TOOL_SITE)
         self.anchor_site = mujoco.mj_name2id(m_, mujoco.mjtObj.mjOBJ_SITE, ANCHOR_SITE)
         self.tool_body = int(m_.site_bodyid[self.tool_site])
-        sensor = mujoco.mj_name2id(m_, mujoco.mjtObj.mjOBJ_SENSOR, FORCE_SENSOR)
-        adr = int(m_.sensor_adr[sensor])
-        self._force_reading = d_.sensordata[adr : adr + 3]  # view, updated in place by MuJoCo
+        self.frame_body = mujoco.mj_name2id(m_, mujoco.mjtObj.mjOBJ_BODY, self._frame_name)
+        readings = []
+        for name in (FORCE_SENSOR, TORQUE_SENSOR):
+            adr = int(m_.sensor_adr[mujoco.mj_name2id(m_, mujoco.mjtObj.mjOBJ_SENSOR, name)])
+            readings.append(d_.sensordata[adr : adr + 3])  # views, updated in place by MuJoCo
+        self._force_reading, self._torque_reading = readings
         self._tool_pos = d_.site_xpos[self.tool_site]  # view
         self._tool_mat = d_.site_xmat[self.tool_site]  # view (9,)
+        self._tool_com = d_.xipos[self.tool_body]  # view
+        self._xfrc_tool = d_.xfrc_applied[self.tool_body]  # view (6,)
         self._plane = PLANES[spec.task.plane]
+        self._axes = (
+            [_AXES[c] for c in spec.task.names[: self.m]] if self.environment == "axis" else []
+        )
 
         # work buffers (no allocation in the inner loop)
         self._tau = np.zeros(self.n)
         self._jacp = np.zeros((3, m_.nv))
-        self._u = np.zeros(3)
+        self._r = np.zeros(self.m)
+        self._grad = np.zeros((self.m, 3))  # dr/dp, world frame (unit rows)
         self._w = np.zeros(3)
+        self._spring = np.zeros(3)
         self._qfrc_applied = d_.qfrc_applied  # view
         self._f_world = np.zeros(3)
         self._k = 0  # physics steps since reset; t = k dt
         self._push_on = False
 
         mujoco.mj_forward(m_, d_)
-        self._anchor_pos = d_.site_xpos[self.anchor_site].copy()
-        self._anchor_ij = (
-            float(self._anchor_pos[self._plane[0]]),
-            float(self._anchor_pos[self._plane[1]]),
-        )
         self._check_base(spec)
+        # the task frame is fixed to the base (spec check): its world placement is a constant
+        self._frame_pos = d_.xpos[self.frame_body].copy()
+        self._frame_rot = d_.xmat[self.frame_body].reshape(3, 3).copy()
+        self._frame_axes = [self._frame_rot[:, a].copy() for a in range(3)]
+        self._anchor_pos = (
+            d_.site_xpos[self.anchor_site].copy() if self.anchor_site >= 0 else np.zeros(3)
+        )
+        if check:
+            check_model_consistency(spec, self, samples=8)
 
     # ------------------------------------------------------------------ construction
     def _build(self, spec: RobotSpec) -> mujoco.MjModel:
@@ -187,38 +301,50 @@ class Plant:
             joint.armature = 0.0
             joint.frictionloss = 0.0
 
+        fuse_hint = 'is fusestatic="false" set in the URDF\'s <mujoco><compiler/></mujoco> block?'
         tool = mspec.body(spec.ee_frame)
         if tool is None:
             bodies = ", ".join(b.name for b in mspec.bodies)
             raise PhforceError(
-                f"ee_frame '{spec.ee_frame}' is not a body of the MuJoCo model ({bodies}); is "
-                'fusestatic="false" set in the URDF\'s <mujoco><compiler/></mujoco> block?'
+                f"ee_frame '{spec.ee_frame}' is not a body of the MuJoCo model ({bodies}); "
+                + fuse_hint
+            )
+        frame = mspec.body(self._frame_name)
+        if frame is None:
+            bodies = ", ".join(b.name for b in mspec.bodies)
+            raise PhforceError(
+                f"task frame '{self._frame_name}' is not a body of the MuJoCo model ({bodies}); "
+                + fuse_hint
             )
         tool.add_site(name=TOOL_SITE, pos=[0.0, 0.0, 0.0])
-        mspec.worldbody.add_site(name=ANCHOR_SITE, pos=list(spec.task.anchor))
 
-        chain = mspec.add_tendon(name=CHAIN_TENDON)
-        _set_coefficient(chain, "stiffness", env.stiffness)
-        _set_coefficient(chain, "damping", 0.0)
-        chain.springlength = [env.rest_length, env.rest_length]
-        chain.frictionloss = 0.0
-        chain.armature = 0.0
-        chain.wrap_site(TOOL_SITE)
-        chain.wrap_site(ANCHOR_SITE)
+        if self.environment == "chain":
+            frame.add_site(name=ANCHOR_SITE, pos=list(spec.task.anchor))
+            chain = mspec.add_tendon(name=CHAIN_TENDON)
+            _set_coefficient(chain, "stiffness", env.stiffness)
+            _set_coefficient(chain, "damping", 0.0)
+            chain.springlength = [env.rest_length, env.rest_length]
+            chain.frictionloss = 0.0
+            chain.armature = 0.0
+            chain.wrap_site(TOOL_SITE)
+            chain.wrap_site(ANCHOR_SITE)
 
-        mspec.add_sensor(
-            name=FORCE_SENSOR,
-            type=mujoco.mjtSensor.mjSENS_FORCE,
-            objtype=mujoco.mjtObj.mjOBJ_SITE,
-            objname=TOOL_SITE,
-        )
+        for name, kind in (
+            (FORCE_SENSOR, mujoco.mjtSensor.mjSENS_FORCE),
+            (TORQUE_SENSOR, mujoco.mjtSensor.mjSENS_TORQUE),
+        ):
+            mspec.add_sensor(
+                name=name, type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=TOOL_SITE
+            )
 
         mspec.option.timestep = self.dt
+        mspec.option.gravity = list(spec.gravity)
         mspec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
         # no contacts; no silent reset to qpos0 on divergence (simulate() reports it instead)
         mspec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(
             mujoco.mjtDisableBit.mjDSBL_AUTORESET
         )
+        self.mjspec = mspec  # the MjSpec the model was compiled from (phforce.export uses it)
         try:
             return mspec.compile()
         except Exception as exc:
@@ -229,7 +355,10 @@ class Plant:
     def _check_base(self, spec: RobotSpec) -> None:
         base = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, spec.base_frame)
         if base < 0:
-            raise PhforceError(f"base_frame '{spec.base_frame}' is not a body of the MuJoCo model")
+            raise PhforceError(
+                f"base_frame '{spec.base_frame}' is not a body of the MuJoCo model; is "
+                'fusestatic="false" set in the URDF\'s <mujoco><compiler/></mujoco> block?'
+            )
         pos = self.data.xpos[base]
         mat = self.data.xmat[base].reshape(3, 3)
         if (
@@ -238,8 +367,11 @@ class Plant:
             or np.max(np.abs(mat - np.eye(3))) > 1e-12
         ):
             raise PhforceError(
-                f"base_frame '{spec.base_frame}' must be the URDF root, fixed at the world origin"
+                f"base_frame '{spec.base_frame}' must be fixed at the world origin (the URDF root "
+                "or a link welded to it without offset)"
             )
+        if self.model.body_weldid[self.frame_body] != 0:
+            raise PhforceError(f"task frame '{self._frame_name}' moves with the joints")
 
     # ------------------------------------------------------------------ state
     @property
@@ -265,33 +397,66 @@ class Plant:
         self._push_on = False
         self._refresh()
 
+    def _constraint(self) -> np.ndarray:
+        """r at the current kinematics; fills the world-frame gradient rows g_i = dr_i/dp."""
+        tool = self._tool_pos
+        r, grad = self._r, self._grad
+        if self.environment == "chain":
+            d = tool - self._anchor_pos
+            if self.spec.task.kind == "polar":
+                ei, ej = self._frame_axes[self._plane[0]], self._frame_axes[self._plane[1]]
+                di, dj = float(ei @ d), float(ej @ d)
+                dist = math.hypot(di, dj)
+                if dist > 0.0:
+                    grad[0] = (di / dist) * ei + (dj / dist) * ej
+                else:  # tool on the anchor: the direction of r is undefined
+                    grad[0] = 0.0
+            else:
+                dist = math.sqrt(float(d @ d))
+                grad[0] = d / dist if dist > 0.0 else 0.0
+            r[0] = dist
+        else:
+            d = tool - self._frame_pos
+            for k, a in enumerate(self._axes):
+                axis = self._frame_axes[a]
+                r[k] = float(axis @ d)
+                grad[k] = axis
+        return r
+
     def _apply(self) -> None:
-        """Set qfrc_applied = tau + offset and xfrc_applied = push (current kinematics, time)."""
+        """Set qfrc_applied = tau + offset and xfrc_applied = spring + push (current kinematics)."""
         qfrc = self._qfrc_applied
-        if self._d_r != 0.0:
+        if self._offset_active or self.environment == "axis":
+            self._constraint()
+        if self._offset_active:
             self._offset_into(qfrc)
             qfrc += self._tau
         else:
             qfrc[:] = self._tau
-        if self._push_k is not None:
-            on = self._push_k[0] <= self._k < self._push_k[1]
-            if on != self._push_on:
-                self.data.xfrc_applied[self.tool_body, :3] = self.push_force if on else 0.0
-                self._push_on = on
+        on = self._push_k is not None and self._push_k[0] <= self._k < self._push_k[1]
+        if self.environment == "axis":
+            env = self.spec.environment
+            assert env is not None
+            spring = self._spring
+            spring[:] = 0.0
+            for k in range(self.m):
+                spring -= (env.stiffness * (self._r[k] - env.rest_length)) * self._grad[k]
+            xfrc = self._xfrc_tool
+            # the spring acts at the tool site; xfrc_applied acts at the body's centre of mass
+            xfrc[3:] = np.cross(self._tool_pos - self._tool_com, spring)
+            xfrc[:3] = spring
+            if on:
+                xfrc[:3] += self.push_force
+            self._push_on = on
+        elif on != self._push_on:
+            self._xfrc_tool[:3] = self.push_force if on else 0.0
+            self._push_on = on
 
     def _offset_into(self, out: np.ndarray) -> None:
-        """out = d J_pos' u_r (mj_jacSite at the current kinematics), without allocating."""
+        """out = J_pos' G' d = J_r' d (mj_jacSite at the current kinematics; needs _constraint)."""
         mujoco.mj_jacSite(self.model, self.data, self._jacp, None, self.tool_site)
-        i, j = self._plane
-        tool = self._tool_pos.tolist()
-        dx = tool[i] - self._anchor_ij[0]
-        dy = tool[j] - self._anchor_ij[1]
-        r = math.hypot(dx, dy)
-        c = self._d_r / r if r > 0.0 else 0.0
-        w = self._w
-        w[i] = c * dx
-        w[j] = c * dy
-        np.dot(w, self._jacp, out=out)
+        np.dot(self.force_offset, self._grad, out=self._w)
+        np.dot(self._w, self._jacp, out=out)
 
     def _refresh(self) -> None:
         """Forward dynamics at the current state with the forces of this instant in place."""
@@ -304,9 +469,9 @@ class Plant:
     def step(self, tau: np.ndarray, n_substeps: int) -> None:
         """Hold the joint torque ``tau`` for ``n_substeps`` physics steps (zero-order hold).
 
-        At every substep the calibration offset d J_r(q)' (J_r = u_r' J_pos, from mj_jacSite at the
-        current state) is added to tau, and the push is applied at the tool inside its window. Ends
-        with mj_forward at the new state.
+        At every substep the calibration offset J_r(q)' d (J_r = G J_pos, from mj_jacSite at the
+        current state) is added to tau, the axis springs' wrench is applied at the tool, and the
+        push inside its window. Ends with mj_forward at the new state.
         """
         self._tau[:] = tau
         m, d = self.model, self.data
@@ -320,51 +485,56 @@ class Plant:
         self._refresh()
 
     # ------------------------------------------------------------------ measurements
-    def _unit_r(self) -> float:
-        """Fill self._u with the unit vector anchor -> tool in the task plane; return r."""
-        i, j = self._plane
-        dx = self._tool_pos[i] - self._anchor_pos[i]
-        dy = self._tool_pos[j] - self._anchor_pos[j]
-        r = math.hypot(dx, dy)
-        u = self._u
-        if r > 0.0:
-            u[i] = dx / r
-            u[j] = dy / r
-        else:  # tool on the anchor: the direction of r is undefined
-            u[i] = u[j] = 0.0
-        return r
-
     def offset_torque(self, out: np.ndarray | None = None) -> np.ndarray:
-        """The calibration-offset torque d J_pos(q)' u_r = d J_r' at the current kinematics."""
+        """The calibration-offset torque J_r' d = J_pos' G' d at the current kinematics."""
         if out is None:
             out = np.zeros(self.n)
+        self._constraint()
         self._offset_into(out)
         return out
 
-    def tension(self) -> float:
-        """Measured force along r, N (eqs 12-13): u_r' R_site s, s the force sensor reading."""
-        self._unit_r()
+    def wrench(self) -> tuple[np.ndarray, np.ndarray]:
+        """(force, torque) that the arm exerts on the tool at ``phf_tool``, world frame (copies)."""
+        rot = self._tool_mat.reshape(3, 3)
+        return rot @ self._force_reading, rot @ self._torque_reading
+
+    def force(self) -> np.ndarray:
+        """Measured f (eqs 12-13), shape (m,): f_i = g_i' R_site s, s the force sensor reading."""
+        self._constraint()
         np.dot(self._tool_mat.reshape(3, 3), self._force_reading, out=self._f_world)
-        return float(np.dot(self._u, self._f_world))
+        return self._grad @ self._f_world
+
+    def tension(self) -> float:
+        """The first entry of :meth:`force` (the signed tension of the chain when m = 1)."""
+        return float(self.force()[0])
 
     def sensors(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(q, qdot, f) at the current state (copies); f, shape (m,) = (1,): the signed tension."""
+        """(q, qdot, f) at the current state (copies); f has shape (m,)."""
         d = self.data
-        return d.qpos.copy(), d.qvel.copy(), np.array([self.tension()])
+        return d.qpos.copy(), d.qvel.copy(), self.force()
+
+    def tool_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Tool origin and orientation relative to the task frame (MuJoCo site ``phf_tool``)."""
+        rot_f = self._frame_rot
+        pos = rot_f.T @ (self._tool_pos - self._frame_pos)
+        return pos, rot_f.T @ self._tool_mat.reshape(3, 3)
 
     def task_coordinates(self) -> np.ndarray:
-        """[r, s]: distance and angle (atan2) of tool - anchor in the task plane (MuJoCo sites)."""
-        i, j = self._plane
-        dx = self._tool_pos[i] - self._anchor_pos[i]
-        dy = self._tool_pos[j] - self._anchor_pos[j]
-        return np.array([math.hypot(dx, dy), math.atan2(dy, dx)])
+        """x = [r; s] from the MuJoCo sites (:func:`natural_task_coordinates`, reordered)."""
+        pos, rot = self.tool_pose()
+        natural = natural_task_coordinates(self.spec.task, pos, rot)
+        return natural[list(self.spec.task.order)]
 
     def potential_energy(self) -> float:
-        """The chain's energy 1/2 k (L - L0)^2, L = MuJoCo's tendon length (no gravity term)."""
+        """The environment's energy 1/2 k sum (r_i - L0)^2 (chain: MuJoCo's tendon length; no
+        gravity term)."""
         env = self.spec.environment
         assert env is not None
-        stretch = float(self.data.ten_length[0]) - env.rest_length
-        return 0.5 * env.stiffness * stretch * stretch
+        if self.environment == "chain":
+            stretch = np.array([float(self.data.ten_length[0]) - env.rest_length])
+        else:
+            stretch = self._constraint() - env.rest_length
+        return 0.5 * env.stiffness * float(stretch @ stretch)
 
     def kinetic_energy(self) -> float:
         """1/2 qdot' M(q) qdot at the current state (MuJoCo's mass matrix)."""
@@ -377,7 +547,8 @@ class Plant:
 @dataclass
 class SimResult:
     """A run sampled at the servo rate: row k is the state at t[k] = k period and the torque held on
-    [t[k], t[k] + period). x = [r, s]. push_time_s/push_end_s: the push window (nan when off)."""
+    [t[k], t[k] + period). x = [r; s] (task coordinates from MuJoCo's sites), f the measured force
+    (m entries). push_time_s/push_end_s: the push window (nan when off)."""
 
     t: np.ndarray
     q: np.ndarray
@@ -419,7 +590,7 @@ def simulate(
     q = np.empty((steps, n))
     qdot = np.empty((steps, n))
     f = np.empty((steps, plant.m))
-    x = np.empty((steps, 2))
+    x = np.empty((steps, plant.spec.task.dim))
     tau = np.empty((steps, n))
 
     messages: list[str] = []
@@ -433,7 +604,7 @@ def simulate(
         for k in range(steps):
             q[k] = d.qpos
             qdot[k] = d.qvel
-            f[k, 0] = plant.tension()
+            f[k] = plant.force()
             x[k] = plant.task_coordinates()
             u = np.asarray(controller(float(t[k]), q[k], qdot[k], f[k]), dtype=float)
             if u.shape != (n,):
@@ -459,9 +630,61 @@ def simulate(
     return SimResult(t=t, q=q, qdot=qdot, f=f, x=x, tau=tau, push_time_s=start, push_end_s=end)
 
 
-def _relative_error(a: np.ndarray, b: np.ndarray) -> float:
-    """max |a - b| / max(max |b|, 1e-12)."""
-    return float(np.max(np.abs(a - b)) / max(float(np.max(np.abs(b))), 1e-12))
+def _relative_error(a: np.ndarray, b: np.ndarray, floor: float = 1e-12) -> float:
+    """max |a - b| / max(max |b|, floor)."""
+    return float(np.max(np.abs(a - b)) / max(float(np.max(np.abs(b))), floor))
+
+
+def _fmt(v: np.ndarray) -> str:
+    """A vector on one line, 4 significant digits."""
+    return "[" + ", ".join(f"{float(x):.4g}" for x in np.ravel(v)) + "]"
+
+
+#: Quantities compared by :func:`check_model_consistency`, with what they mean.
+#: Kinematics first: a kinematic error also shows in M(q) and g(q), and is named first.
+CONSISTENCY_QUANTITIES = {
+    "tool_position": "tool position",
+    "tool_orientation": "tool orientation",
+    "tool_jacobian": "translational tool Jacobian",
+    "tool_jacobian_rotational": "rotational tool Jacobian",
+    "mass_matrix": "joint-space mass matrix M(q)",
+    "gravity_torque": "gravity torque g(q)",
+}
+
+
+def _mismatch_causes(key: str, spec: RobotSpec, model: mujoco.MjModel, pmodel: object) -> str:
+    """Likely causes of a mismatch in ``key``, with what can be read off the two models."""
+    import pinocchio as pin
+
+    notes = []
+    if np.any(model.dof_armature != 0):
+        notes.append(f"MuJoCo has joint armature {_fmt(model.dof_armature)}")
+    links = {f.name for f in pmodel.frames if f.type == pin.FrameType.BODY}  # type: ignore[attr-defined]
+    bodies = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, i) for i in range(model.nbody)}
+    fused = sorted(links - bodies - {"universe", "world"})
+    if fused:
+        notes.append(f"URDF links missing from MuJoCo (fused?): {', '.join(fused)}")
+    if key in ("mass_matrix", "gravity_torque"):
+        m_mj = float(model.body_mass.sum())
+        m_pin = float(sum(i.mass for i in pmodel.inertias))  # type: ignore[attr-defined]
+        if abs(m_mj - m_pin) > 1e-9 * max(m_pin, 1.0):
+            notes.append(f"total mass MuJoCo {m_mj:.6g} kg vs Pinocchio {m_pin:.6g} kg")
+        causes = (
+            "inertias dropped, moved or altered (fixed links fused: set <compiler "
+            'fusestatic="false"/>; balanceinertia, inertiafromgeom, boundmass), armature added '
+            "to the joints"
+        )
+        if key == "gravity_torque":
+            g_mj = np.asarray(model.opt.gravity)
+            if np.max(np.abs(g_mj - np.asarray(spec.gravity))) > 0:
+                notes.append(f"MuJoCo gravity {g_mj} vs the spec's {spec.gravity}")
+            causes += ", a different gravity vector"
+    else:
+        causes = (
+            "the tool site is not at ee_frame's origin (fixed joints fused by MuJoCo move the "
+            'frame: set <compiler fusestatic="false"/>), a different joint axis, origin or frame'
+        )
+    return causes + (f" [{'; '.join(notes)}]" if notes else "")
 
 
 def check_model_consistency(
@@ -469,15 +692,20 @@ def check_model_consistency(
 ) -> dict[str, float]:
     """Compare MuJoCo with Pinocchio, both from the spec's URDF, at q uniform in [q_min, q_max].
 
-    Quantities: the joint-space mass matrix (mj_fullM vs crba, symmetrised), the tool position
-    (site ``phf_tool`` vs the placement of ``ee_frame``) and its translational Jacobian (mj_jacSite
-    vs getFrameJacobian LOCAL_WORLD_ALIGNED, linear rows). Returns the largest relative error of
-    each ({"mass_matrix", "tool_position", "tool_jacobian"}); raises ModelMismatchError when one
-    exceeds rtol. Uses its own MjData, so the plant's state is left alone.
+    Quantities (:data:`CONSISTENCY_QUANTITIES`): the joint-space mass matrix (mj_fullM vs crba,
+    symmetrised), the gravity torque (qfrc_bias at qdot = 0 vs computeGeneralizedGravity with the
+    spec's gravity), the tool position and orientation (site ``phf_tool`` vs the placement of
+    ``ee_frame``) and its translational and rotational Jacobians (mj_jacSite vs getFrameJacobian
+    LOCAL_WORLD_ALIGNED). Errors are relative to the largest entry of Pinocchio's value (the
+    orientation: absolute, in rotation-matrix entries; positions: at least 1 mm; gravity: at
+    least |g| total mass x 1 cm). Returns the largest error of each; raises ModelMismatchError,
+    naming the quantity, the entry, both values, the error and q, when one exceeds rtol. Uses
+    its own MjData, so the plant's state is left alone.
     """
     import pinocchio as pin
 
     pmodel = pin.buildModelFromUrdf(str(spec.urdf))
+    pmodel.gravity.linear[:] = spec.gravity
     pdata = pmodel.createData()
     if not pmodel.existFrame(spec.ee_frame):
         raise ModelMismatchError(f"Pinocchio has no frame '{spec.ee_frame}' in {spec.urdf.name}")
@@ -496,54 +724,73 @@ def check_model_consistency(
     m = plant.model
     d = mujoco.MjData(m)
     n = spec.n
+    if m.nv != n:
+        raise ModelMismatchError(
+            f"MuJoCo's model of {spec.urdf.name} has {m.nv} degrees of freedom, the spec {n}"
+        )
     m_mj = np.zeros((m.nv, m.nv))
-    jac_mj = np.zeros((3, m.nv))
+    jacp = np.zeros((3, m.nv))
+    jacr = np.zeros((3, m.nv))
+    g_floor = float(np.linalg.norm(spec.gravity)) * float(m.body_mass.sum()) * 0.01
     rng = np.random.default_rng(seed)
     lo, hi = np.array(spec.q_min), np.array(spec.q_max)
-    worst: dict[str, tuple[float, np.ndarray | None]] = {
-        "mass_matrix": (0.0, None),
-        "tool_position": (0.0, None),
-        "tool_jacobian": (0.0, None),
+    # key -> (error, q, MuJoCo value, Pinocchio value)
+    worst: dict[str, tuple[float, np.ndarray | None, np.ndarray | None, np.ndarray | None]] = {
+        key: (0.0, None, None, None) for key in CONSISTENCY_QUANTITIES
     }
     for _ in range(samples):
         q = rng.uniform(lo, hi)
         d.qpos[:] = q
+        d.qvel[:] = 0.0
         mujoco.mj_forward(m, d)
         mujoco.mj_fullM(m, d, m_mj)
-        mujoco.mj_jacSite(m, d, jac_mj, None, plant.tool_site)
-        pos_mj = d.site_xpos[plant.tool_site]
+        mujoco.mj_jacSite(m, d, jacp, jacr, plant.tool_site)
 
         qp = pin.neutral(pmodel)
         qp[iq] = q
         m_pin = pin.crba(pmodel, pdata, qp)
         m_pin = np.triu(m_pin) + np.triu(m_pin, 1).T
         m_pin = m_pin[np.ix_(iv_arr, iv_arr)]
+        g_pin = pin.computeGeneralizedGravity(pmodel, pdata, qp)[iv_arr]
         pin.computeJointJacobians(pmodel, pdata, qp)
         pin.updateFramePlacements(pmodel, pdata)
-        pos_pin = pdata.oMf[fid].translation
+        placement = pdata.oMf[fid]
         jac_pin = pin.getFrameJacobian(pmodel, pdata, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        jac_pin = jac_pin[:3, iv_arr]
+        jac_pin = jac_pin[:, iv_arr]
 
-        for key, err in (
-            ("mass_matrix", _relative_error(m_mj[:n, :n], m_pin)),
-            ("tool_position", _relative_error(pos_mj, pos_pin)),
-            ("tool_jacobian", _relative_error(jac_mj[:, :n], jac_pin)),
-        ):
-            if err > worst[key][0]:
-                worst[key] = (err, q.copy())
+        pairs = {
+            "mass_matrix": (m_mj[:n, :n].copy(), m_pin, 1e-12),
+            "gravity_torque": (d.qfrc_bias[:n].copy(), g_pin, g_floor),
+            "tool_position": (d.site_xpos[plant.tool_site].copy(), placement.translation, 1e-3),
+            "tool_orientation": (
+                d.site_xmat[plant.tool_site].reshape(3, 3).copy(),
+                placement.rotation,
+                1.0,
+            ),
+            "tool_jacobian": (jacp[:, :n].copy(), jac_pin[:3], 1e-12),
+            "tool_jacobian_rotational": (jacr[:, :n].copy(), jac_pin[3:], 1e-12),
+        }
+        for key, (a, b, floor) in pairs.items():
+            err = _relative_error(a, np.asarray(b), floor)
+            if worst[key][1] is None or not err <= worst[key][0]:
+                worst[key] = (err, q.copy(), a, np.array(b))
 
     errors = {key: v[0] for key, v in worst.items()}
     bad = [key for key, e in errors.items() if not e <= rtol]
     if bad:
         key = bad[0]
-        q_bad = worst[key][1]
-        where = np.array2string(q_bad, precision=4) if q_bad is not None else "?"
+        err, q_bad, a, b = worst[key]
+        assert q_bad is not None and a is not None and b is not None
+        where = _fmt(q_bad)
+        diff = np.abs(a - b)
+        idx = np.unravel_index(int(np.nanargmax(diff)) if np.any(np.isfinite(diff)) else 0, a.shape)
+        entry = ", ".join(str(int(i)) for i in idx)
+        shape = " x ".join(str(s) for s in a.shape)
         others = ", ".join(f"{k} {e:.2e}" for k, e in errors.items())
         raise ModelMismatchError(
-            f"MuJoCo and Pinocchio disagree on the {key.replace('_', ' ')} of {spec.urdf.name}: "
-            f"relative error {errors[key]:.3e} > {rtol:g} at q = {where} (all: {others}). Usual "
-            'causes: fixed joints fused by MuJoCo (set <compiler fusestatic="false"/>), inertias '
-            "dropped or moved (balanceinertia, inertiafromgeom, discardvisual), armature or an "
-            "extra body or joint in one model"
+            f"MuJoCo and Pinocchio disagree on the {CONSISTENCY_QUANTITIES[key]} ({shape}) of "
+            f"{spec.urdf.name}: entry [{entry}] is {a[idx]:.6g} in MuJoCo and {b[idx]:.6g} in "
+            f"Pinocchio, relative error {err:.3e} > {rtol:g} at q = {where} (all: {others}). "
+            f"Likely causes: {_mismatch_causes(key, spec, m, pmodel)}"
         )
     return errors

@@ -10,10 +10,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 
 from phforce.binding import CController
+from phforce.errors import PhforceError
 from phforce.reference import Reference
 from phforce.spec import RobotSpec
 
@@ -182,4 +184,839 @@ def run_checks(
             k, DESCRIPTIONS[k], float(np.max(v)), float(np.median(v)), TOLERANCES[k], len(v)
         )
         for k, v in res.items()
+    }
+
+
+# ==============================================================================================
+# Batched checks for `phforce verify`: the NumPy/Pinocchio reference vectorised over the samples,
+# the compiled C called once per sample, every identity of the proof evaluated on arrays.
+# ==============================================================================================
+
+#: The checks of ``phforce verify`` in report order, with their tolerances.
+VERIFY_TOLERANCES: dict[str, float] = {
+    "T_symmetric": 1e-12,
+    "T_posdef": 0.0,
+    "TT_minus_A": TOLERANCES["TT_minus_A"],
+    "xdot_minus_T_pi": TOLERANCES["xdot_minus_T_pi"],
+    "KE_minus_half_pi_sq": TOLERANCES["KE_minus_half_pi_sq"],
+    "cskew_skew": TOLERANCES["cskew_skew"],
+    "eq43_residual": 1e-9,
+    "closed_loop_residual": TOLERANCES["closed_loop_residual"],
+    "max_eig_symQ": TOLERANCES["max_eig_symQ"],
+    "energy_rate_residual": 1e-9,
+    "energy_rate_max": 1e-12,
+    "c_vs_numpy": TOLERANCES["c_vs_numpy"],
+    "c_vs_casadi": 1e-12,
+}
+
+VERIFY_DESCRIPTIONS: dict[str, str] = {
+    "T_symmetric": "|T - T'| / |T| (T of eq 24, compiled C)",
+    "T_posdef": "-lambda_min(T) / lambda_max(T) (T positive definite: must be < 0; eq 24)",
+    "TT_minus_A": DESCRIPTIONS["TT_minus_A"],
+    "xdot_minus_T_pi": DESCRIPTIONS["xdot_minus_T_pi"],
+    "KE_minus_half_pi_sq": DESCRIPTIONS["KE_minus_half_pi_sq"],
+    "cskew_skew": DESCRIPTIONS["cskew_skew"],
+    "eq43_residual": "|-C_skew pi - ((dpi/dq) qdot - T J^-T dKE/dq')| / |rhs| (eq 43; C_skew, pi "
+    "from the C, the right side from the reference's exact derivatives)",
+    "closed_loop_residual": "|dchi/dt - Q dJcl/dchi'| / |Q dJcl/dchi'| (eqs 35-38; dchi/dt from "
+    "the reference plant (ABA) driven by the compiled law, Q from the compiled T and C)",
+    "max_eig_symQ": DESCRIPTIONS["max_eig_symQ"],
+    "energy_rate_residual": "|dJcl/dt + kpi |dJ/dx|_T^2 + |dJ/dz|_Csym^2| / (|dJcl/dchi| "
+    "|dchi/dt|) (eq 39; dJcl/dt = dJcl/dchi . dchi/dt of the true closed loop)",
+    "energy_rate_max": "largest dJcl/dt / (|dJcl/dchi| |dchi/dt|) of the true closed loop "
+    "(eq 39: dJcl/dt <= 0)",
+    "c_vs_numpy": DESCRIPTIONS["c_vs_numpy"],
+    "c_vs_casadi": "largest relative difference between the compiled C and the CasADi graph "
+    "evaluated in Python (law, law_standard, terms)",
+}
+
+#: The paper's equations behind each check.
+VERIFY_EQUATIONS: dict[str, str] = {
+    "T_symmetric": "eq 24",
+    "T_posdef": "eq 24",
+    "TT_minus_A": "eq 24",
+    "xdot_minus_T_pi": "eqs 5-6",
+    "KE_minus_half_pi_sq": "eqs 10-11, 25",
+    "cskew_skew": "eq 7",
+    "eq43_residual": "eqs 7, 43",
+    "closed_loop_residual": "eqs 35-38",
+    "max_eig_symQ": "eqs 37, 39",
+    "energy_rate_residual": "eq 39",
+    "energy_rate_max": "eq 39",
+    "c_vs_numpy": "eqs 9, 16, 27-34",
+    "c_vs_casadi": "(code generation)",
+}
+
+
+@dataclass(frozen=True)
+class BatchStates:
+    """N sampled states, one per row: q, qdot (N, n); f, sigma, d and the environment's local
+    stiffness d2V/dr2 (N, m). The force rate follows as fdot = stiffness * rdot."""
+
+    q: np.ndarray
+    qdot: np.ndarray
+    f: np.ndarray
+    sigma: np.ndarray
+    d: np.ndarray
+    stiffness: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.q)
+
+    def take(self, rows: slice | np.ndarray) -> BatchStates:
+        """The states at ``rows``."""
+        return BatchStates(
+            *(getattr(self, f)[rows] for f in ("q", "qdot", "f", "sigma", "d", "stiffness"))
+        )
+
+
+def sample_batch(spec: RobotSpec, samples: int, seed: int = 0) -> BatchStates:
+    """States for the verifier, drawn with ``seed``.
+
+    q uniform in [q_min, q_max]; qdot ~ N(0, 1) rad/s (so p = M qdot); f uniform in f* +- s;
+    the local stiffness d2V/dr2 log-uniform in [0.1, 10] x the spec's (300 N/m without an
+    [environment]); sigma ~ N(0, s/2); d uniform in +- s/2, with s = max(1, max |f*|). Drawing
+    f and the stiffness independently of r samples every lossless environment (Assumption 1):
+    the proof only uses f = dV/dr' and fdot = d2V/dr2 rdot at the state.
+    """
+    rng = np.random.default_rng(seed)
+    n, m = spec.n, spec.m
+    lo, hi = np.array(spec.q_min), np.array(spec.q_max)
+    f_star = np.array(spec.f_star)
+    scale = max(1.0, float(np.max(np.abs(f_star))))
+    k_nom = spec.environment.stiffness if spec.environment is not None else 300.0
+    return BatchStates(
+        q=rng.uniform(lo, hi, (samples, n)),
+        qdot=rng.normal(size=(samples, n)),
+        f=f_star + scale * rng.uniform(-1.0, 1.0, (samples, m)),
+        sigma=rng.normal(0.0, 0.5 * scale, (samples, m)),
+        d=rng.uniform(-0.5 * scale, 0.5 * scale, (samples, m)),
+        stiffness=k_nom * 10.0 ** rng.uniform(-1.0, 1.0, (samples, m)),
+    )
+
+
+@dataclass
+class BatchTerms:
+    """The reference's model terms at N states (leading axis N; derivative index last)."""
+
+    x: np.ndarray  # (N, n)
+    J: np.ndarray  # (N, n, n)
+    dJ: np.ndarray  # (N, n, n, n): dJ/dq_j in [..., j]
+    M: np.ndarray
+    dM: np.ndarray  # (N, n, n, n)
+    Minv: np.ndarray
+    A: np.ndarray
+    T: np.ndarray
+    dT: np.ndarray  # (N, n, n, n)
+    p: np.ndarray  # (N, n)
+    pi: np.ndarray
+    dpi_dq: np.ndarray  # (N, n, n)
+    dKE_dq: np.ndarray  # (N, n): dKE/dq at fixed p
+    C_skew: np.ndarray
+    C_sym: np.ndarray
+    g: np.ndarray | None = None  # (N, n): the gravity torque the laws add (zeros: none)
+
+
+def _tr(a: np.ndarray) -> np.ndarray:
+    return np.swapaxes(a, -1, -2)
+
+
+def _mv(a: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Batched matrix-vector product."""
+    return np.einsum("...ij,...j->...i", a, v)
+
+
+#: Task kinds whose chart :func:`_task_batch` evaluates on arrays (others: Reference.task).
+VECTORISED_TASKS = ("polar", "pose", "cartesian")
+
+
+def _pinocchio_batch(
+    ref: Reference, q: np.ndarray, progress: Callable[[int], None] | None = None
+) -> dict[str, np.ndarray]:
+    """Per sample, the Pinocchio quantities of Reference.kinematics, Reference.mass and
+    Reference.gravity without their per-call Python overhead: M (N, n, n) (CRBA) and dM/dq
+    (N, n, n, n) from the gravity-free model (through the Coriolis matrix, Mdot = C + C': another
+    Pinocchio algorithm than the RNEA derivatives of Reference.mass), g(q) (N, n) when the spec
+    compensates gravity and, for the task kinds :func:`_task_batch` vectorises, the tool
+    position ``e`` (N, 3) and rotation ``R`` (N, 3, 3), the linear and angular Jacobians ``je``,
+    ``jw`` (N, 3, n) and their derivatives ``he``, ``dw`` (N, 3, n, n; d/dq_j last), all in the
+    task frame."""
+    import pinocchio as pin
+
+    model, data, n = ref.model, ref.data, ref.n
+    model0, data0 = getattr(ref, "model0", model), getattr(ref, "data0", data)
+    kin = ref.spec.task.kind in VECTORISED_TASKS
+    grav = bool(getattr(ref.spec, "gravity_compensation", False)) and hasattr(ref, "gravity")
+    N = len(q)
+    idx = np.array(ref.idx)
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    unit = [ref._full(np.eye(n)[j]) for j in range(n)]
+    nv = model.nv
+    pos = np.empty((N, 3)) if kin else None
+    rot = np.empty((N, 3, 3)) if kin else None
+    jac = np.empty((N, 6, nv)) if kin else None
+    hess = np.empty((N, n, 6, nv)) if kin else None  # [i, j] = dJ/dq_j (contiguous writes)
+    gq = np.zeros((N, nv))
+    mass = np.empty((N, nv, nv))
+    cor = np.empty((N, n, nv, nv))  # [i, j] = C(q, e_j)
+    qf = np.zeros(nv)
+    every = max(1, N // 100)
+    crba, coriolis = pin.crba, pin.computeCoriolisMatrix
+    jjac, jvar, fvar = (
+        pin.computeJointJacobians,
+        pin.computeJointJacobiansTimeVariation,
+        pin.getFrameJacobianTimeVariation,
+    )
+    ee = ref.ee
+    for i in range(N):
+        qf[idx] = q[i]
+        if kin:
+            jjac(model, data, qf)
+            pin.updateFramePlacements(model, data)
+            placement = data.oMf[ee]
+            pos[i] = placement.translation  # type: ignore[index]
+            rot[i] = placement.rotation  # type: ignore[index]
+            jac[i] = pin.getFrameJacobian(model, data, ee, lwa)  # type: ignore[index]
+            hi = hess[i]  # type: ignore[index]
+            for j in range(n):
+                jvar(model, data, qf, unit[j])
+                hi[j] = fvar(model, data, ee, lwa)
+        if grav:
+            gq[i] = pin.computeGeneralizedGravity(model, data, qf)
+        mass[i] = crba(model0, data0, qf)
+        ci = cor[i]
+        for j in range(n):  # dM/dq_j = Mdot(qdot = e_j) = C(q, e_j) + C(q, e_j)'
+            ci[j] = coriolis(model0, data0, qf, unit[j])
+        if progress is not None and (i + 1) % every == 0:
+            progress(i + 1)
+    mass = np.triu(mass) + _tr(np.triu(mass, 1))
+    dmass = np.moveaxis(cor + _tr(cor), 1, 3)  # [i, a, k, j] = dM[a, k] / dq_j
+    out = {
+        "M": mass[:, idx][:, :, idx],
+        "dM": dmass[:, idx][:, :, idx],
+        "g": gq[:, idx],
+    }
+    if kin:
+        # the task frame is fixed to the base (Reference checks it): its placement at any q
+        pin.framesForwardKinematics(model, data, qf)
+        fid = getattr(ref, "frame", ref.base)
+        rb, pb = data.oMf[fid].rotation, data.oMf[fid].translation
+        out["e"] = (pos - pb) @ rb
+        out["R"] = np.einsum("ba,nbc->nac", rb, rot)
+        jac = jac[:, :, idx]  # type: ignore[index]
+        hess = np.moveaxis(hess, 1, 3)[:, :, idx]  # type: ignore[arg-type]  # (N, 6, n, n)
+        out["je"] = np.einsum("ba,nbj->naj", rb, jac[:, :3])
+        out["jw"] = np.einsum("ba,nbj->naj", rb, jac[:, 3:])
+        out["he"] = np.einsum("ba,nbjk->najk", rb, hess[:, :3])
+        out["dw"] = np.einsum("ba,nbjk->najk", rb, hess[:, 3:])
+    return out
+
+
+def _task_batch(
+    ref: Reference, q: np.ndarray, raw: dict[str, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """x, J, dJ at every sample, in the spec's order (r first): the task kinds of
+    VECTORISED_TASKS on arrays (the formulas of Reference._polar, ._pose and ._position_map),
+    any other by Reference.task per sample."""
+    kind = ref.spec.task.kind
+    if kind not in VECTORISED_TASKS:
+        rows = [ref.task(qi) for qi in q]
+        return tuple(np.array([r[k] for r in rows]) for k in range(3))  # type: ignore[return-value]
+    if kind == "pose":
+        x, J, dJ = _pose_batch(ref, raw)
+    elif kind == "cartesian":
+        axes = list(ref.axes)
+        x, J, dJ = raw["e"][:, axes], raw["je"][:, axes], raw["he"][:, axes]
+    else:
+        x, J, dJ = _polar_batch(ref, raw)
+    order = list(getattr(ref, "order", range(x.shape[1])))
+    return x[:, order], J[:, order], dJ[:, order]
+
+
+def _polar_batch(
+    ref: Reference, raw: dict[str, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Polar coordinates about the anchor (natural order: distance, angle)."""
+    e, je, he = raw["e"], raw["je"], raw["he"]
+    N = len(e)
+    i0, i1 = ref.plane
+    d = np.stack([e[:, i0] - ref.anchor[i0], e[:, i1] - ref.anchor[i1]], axis=1)
+    jp = je[:, [i0, i1]]  # (N, 2, n)
+    hp = he[:, [i0, i1]]  # (N, 2, n, n)
+    r2 = np.einsum("ni,ni->n", d, d)
+    r = np.sqrt(r2)
+    x = np.stack([r, np.arctan2(d[:, 1], d[:, 0])], axis=1)
+    g = np.empty((N, 2, 2))
+    g[:, 0, 0], g[:, 0, 1] = d[:, 0] / r, d[:, 1] / r
+    g[:, 1, 0], g[:, 1, 1] = -d[:, 1] / r2, d[:, 0] / r2
+    dg = np.empty((N, 2, 2, 2))  # dg[:, a, b, k] = d g_ab / d d_k
+    eye = np.eye(2)
+    for k in range(2):
+        dg[:, 0, :, k] = eye[k] / r[:, None] - d * (d[:, k] / r**3)[:, None]
+        dg[:, 1, 0, k] = -eye[k, 1] / r2 + 2 * d[:, 1] * d[:, k] / r2**2
+        dg[:, 1, 1, k] = eye[k, 0] / r2 - 2 * d[:, 0] * d[:, k] / r2**2
+    J = g @ jp
+    n = ref.n
+    dJ = np.empty((N, 2, n, n))
+    for j in range(n):
+        dJ[:, :, :, j] = np.einsum("nabk,nk->nab", dg, jp[:, :, j]) @ jp + g @ hp[:, :, :, j]
+    return x, J, dJ
+
+
+def _skew_batch(v: np.ndarray) -> np.ndarray:
+    """[v]x for every row of v (N, 3)."""
+    out = np.zeros((len(v), 3, 3))
+    out[:, 0, 1], out[:, 0, 2] = -v[:, 2], v[:, 1]
+    out[:, 1, 0], out[:, 1, 2] = v[:, 2], -v[:, 0]
+    out[:, 2, 0], out[:, 2, 1] = -v[:, 1], v[:, 0]
+    return out
+
+
+def _pose_batch(
+    ref: Reference, raw: dict[str, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """x = [e; phi], phi = log(R_ref' R), phi' = Jl^-1(phi) R_ref' jw qdot, and dJ (the formulas
+    and series branches of reference.so3_log / so3_jl_inv, on arrays)."""
+    from phforce import reference as refmod
+
+    small = float(getattr(refmod, "SERIES_ANGLE", 0.05))
+    r_ref = np.asarray(ref.r_ref)
+    Rr = np.einsum("ba,nbc->nac", r_ref, raw["R"])  # R_ref' R
+    c = np.clip(0.5 * (np.trace(Rr, axis1=1, axis2=2) - 1.0), -1.0, 1.0)
+    w = 0.5 * np.stack(
+        [Rr[:, 2, 1] - Rr[:, 1, 2], Rr[:, 0, 2] - Rr[:, 2, 0], Rr[:, 1, 0] - Rr[:, 0, 1]], axis=1
+    )
+    sn = np.linalg.norm(w, axis=1)
+    theta = np.arctan2(sn, c)
+    t2 = theta * theta
+    series = theta < small
+    safe_sn = np.where(series, 1.0, sn)
+    k = np.where(
+        series,
+        1.0 + t2 / 6.0 + 7.0 * t2 * t2 / 360.0 + 31.0 * t2**3 / 15120.0,
+        theta / safe_sn,
+    )
+    phi = k[:, None] * w
+    # Jl^-1(phi) = I - [phi]x / 2 + beta [phi]x^2, beta'(theta) / theta
+    th = np.linalg.norm(phi, axis=1)
+    t2 = th * th
+    series = th < small
+    ths = np.where(series, 1.0, th)
+    sn, cs_ = np.sin(ths), np.cos(ths)
+    beta_far = 1 / ths**2 - (1 + cs_) / (2 * ths * sn)
+    dq = (-sn * ths * sn - (1 + cs_) * (sn + ths * cs_)) / (2 * ths**2 * sn * sn)
+    dbeta_far = (-2 / ths**3 - dq) / ths
+    beta = np.where(series, 1 / 12 + t2 / 720 + t2**2 / 30240 + t2**3 / 1209600, beta_far)
+    dbeta = np.where(series, 1 / 360 + t2 / 7560 + t2**2 / 201600 + t2**3 / 5987520, dbeta_far)
+    P = _skew_batch(phi)
+    PP = P @ P
+    jinv = np.eye(3) - 0.5 * P + beta[:, None, None] * PP
+    om = np.einsum("ba,nbj->naj", r_ref, raw["jw"])
+    jphi = jinv @ om
+    N, n = om.shape[0], om.shape[2]
+    dJ = np.empty((N, 6, n, n))
+    dJ[:, :3] = raw["he"]
+    dw = np.einsum("ba,nbjk->najk", r_ref, raw["dw"])
+    for j in range(n):
+        dp = jphi[:, :, j]
+        D = _skew_batch(dp)
+        coef = (dbeta * np.einsum("ni,ni->n", phi, dp))[:, None, None]
+        djinv = -0.5 * D + coef * PP + beta[:, None, None] * (D @ P + P @ D)
+        dJ[:, 3:, :, j] = djinv @ om + jinv @ dw[..., j]
+    x = np.concatenate([raw["e"], phi], axis=1)
+    return x, np.concatenate([raw["je"], jphi], axis=1), dJ
+
+
+def reference_batch(
+    ref: Reference,
+    q: np.ndarray,
+    qdot: np.ndarray,
+    progress: Callable[[int], None] | None = None,
+) -> BatchTerms:
+    """Every model term of Reference.terms at N states, vectorised: T by eigendecomposition
+    (eq 42), dT/dq by the Sylvester identity, pi (eq 5), dpi/dq, C_skew (eq 7), C_sym (eq 8)."""
+    raw = _pinocchio_batch(ref, q, progress)
+    M, dM = raw["M"], raw["dM"]
+    x, J, dJ = _task_batch(ref, q, raw)
+    n = ref.n
+    Minv = np.linalg.inv(M)
+    A = J @ Minv @ _tr(J)
+    A = 0.5 * (A + _tr(A))
+    lam, vec = np.linalg.eigh(A)
+    if np.any(lam[:, 0] <= 0):
+        raise PhforceError("A = J M^-1 J' is not positive definite at a sampled state")
+    s = np.sqrt(lam)
+    T = (vec * s[:, None, :]) @ _tr(vec)
+    denom = s[:, :, None] + s[:, None, :]
+    dT = np.empty_like(dJ)
+    for j in range(n):
+        dMinv = -Minv @ dM[..., j] @ Minv
+        dA = dJ[..., j] @ Minv @ _tr(J) + J @ dMinv @ _tr(J) + J @ Minv @ _tr(dJ[..., j])
+        dT[..., j] = vec @ ((_tr(vec) @ dA @ vec) / denom) @ _tr(vec)
+    Jinv = np.linalg.inv(J)
+    Jinv_t = _tr(Jinv)
+    p = _mv(M, qdot)
+    w = _mv(Jinv_t, p)
+    pi = _mv(T, w)
+    dpi = np.empty((len(q), n, n))
+    TJt = T @ Jinv_t
+    for j in range(n):
+        dpi[:, :, j] = _mv(dT[..., j], w) - _mv(TJt @ _tr(dJ[..., j]), w)
+    C_skew = TJt @ _tr(dpi) - dpi @ Jinv @ T
+    C_sym = TJt @ ref.B @ Jinv @ T
+    dke = -0.5 * np.einsum("na,nabj,nb->nj", qdot, dM, qdot)
+    return BatchTerms(x, J, dJ, M, dM, Minv, A, T, dT, p, pi, dpi, dke, C_skew, C_sym, raw["g"])
+
+
+class _CBatch:
+    """The compiled controller's pure functions (phf_law, phf_law_standard, phf_terms) called
+    once per row of NumPy arrays, through fresh ctypes handles taking raw addresses."""
+
+    def __init__(self, ctrl: CController) -> None:
+        import ctypes
+
+        self.ctrl = ctrl
+        self.handle = ctypes.addressof(ctrl._ctrl)
+        self.fns = {}
+        for name, nargs in (("phf_law", 8), ("phf_law_standard", 5), ("phf_terms", 10)):
+            fn = ctrl.lib[name]  # a new function object: its argtypes do not touch the binding's
+            fn.argtypes = [ctypes.c_void_p] * nargs
+            fn.restype = ctypes.c_int
+            self.fns[name] = fn
+
+    def _run(self, name: str, arrays: list[np.ndarray]) -> None:
+        fn = self.fns[name]
+        N = len(arrays[0])
+        bases = [a.ctypes.data for a in arrays]
+        strides = [a.strides[0] for a in arrays]
+        h = self.handle
+        for i in range(N):
+            status = fn(h, *(b + i * s for b, s in zip(bases, strides, strict=True)))
+            if status != 0:
+                raise PhforceError(f"{name} returned {status} at sample {i}")
+
+    def law(
+        self, q: np.ndarray, qdot: np.ndarray, f: np.ndarray, fdot: np.ndarray, sigma: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Robust law (tau (N, n), sigma_dot (N, m))."""
+        ins = [np.ascontiguousarray(a, dtype=np.float64) for a in (q, qdot, f, fdot, sigma)]
+        tau = np.zeros_like(ins[0])
+        sdot = np.zeros_like(ins[2])
+        self._run("phf_law", [*ins, tau, sdot])
+        return tau, sdot
+
+    def law_standard(self, q: np.ndarray, qdot: np.ndarray, f: np.ndarray) -> np.ndarray:
+        """Standard law tau (N, n)."""
+        ins = [np.ascontiguousarray(a, dtype=np.float64) for a in (q, qdot, f)]
+        tau = np.zeros_like(ins[0])
+        self._run("phf_law_standard", [*ins, tau])
+        return tau
+
+    def terms(self, q: np.ndarray, qdot: np.ndarray) -> dict[str, np.ndarray]:
+        """x, J, M, T, pi, C_skew, C_sym at every row (matrices (N, n, n))."""
+        ins = [np.ascontiguousarray(a, dtype=np.float64) for a in (q, qdot)]
+        N, n = ins[0].shape
+        out = {k: np.zeros((N, n)) for k in ("x", "pi")}
+        out.update({k: np.zeros((N, n, n)) for k in ("J", "M", "T", "C_skew", "C_sym")})
+        order = ("x", "J", "M", "T", "pi", "C_skew", "C_sym")
+        self._run("phf_terms", [*ins, *(out[k] for k in order)])
+        for k in ("J", "M", "T", "C_skew", "C_sym"):  # column-major per sample
+            out[k] = np.ascontiguousarray(_tr(out[k]))
+        return out
+
+
+@dataclass
+class BatchEvaluation:
+    """Everything the verifier computes at N states (see :func:`evaluate_batch`)."""
+
+    spec: RobotSpec
+    params: np.ndarray
+    states: BatchStates
+    ref: BatchTerms
+    c: dict[str, np.ndarray]  # the compiled terms (x, J, M, T, pi, C_skew, C_sym)
+    fdot: np.ndarray  # (N, m): stiffness * rdot
+    tau_c: np.ndarray  # robust law, compiled
+    sdot_c: np.ndarray
+    tau_std_c: np.ndarray
+    tau_ref: np.ndarray  # robust law, reference
+    sdot_ref: np.ndarray
+    tau_std_ref: np.ndarray
+    du: np.ndarray  # dU/dx' (eq 26)
+    d2u_xdot: np.ndarray  # d2U/dx2 xdot
+    z: np.ndarray  # eq 27 (reference pi)
+    grad: np.ndarray  # dJcl/dchi' (N, 2n + m)
+    dchi: np.ndarray  # dchi/dt of the true closed loop (reference plant + compiled law)
+    Qg: np.ndarray  # Q dJcl/dchi' with the compiled T and C
+    seconds: dict[str, float]
+
+    def __len__(self) -> int:
+        return len(self.states)
+
+
+def q_matrix_batch(T: np.ndarray, C: np.ndarray, kpi: float, ksigma: float, m: int) -> np.ndarray:
+    """Q of eq 37 (C evaluated at pi) at every sample: (N, 2n + m, 2n + m)."""
+    N, n = T.shape[:2]
+    Q = np.zeros((N, 2 * n + m, 2 * n + m))
+    Q[:, :n, :n] = -kpi * T
+    Q[:, :n, n : 2 * n] = T
+    Q[:, n : 2 * n, :n] = -T
+    Q[:, n : 2 * n, n : 2 * n] = -C
+    Q[:, n : 2 * n, 2 * n :] = -ksigma * T[:, :, :m]
+    Q[:, 2 * n :, n : 2 * n] = ksigma * _tr(T[:, :, :m])
+    return Q
+
+
+def evaluate_batch(
+    spec: RobotSpec,
+    ctrl: CController,
+    ref: Reference,
+    states: BatchStates,
+    progress: Callable[[str, int], None] | None = None,
+) -> BatchEvaluation:
+    """Evaluate the reference, the compiled laws and the closed loop at every sampled state.
+
+    The closed loop: the reference plant (eq 4; Pinocchio's ABA, chain force f and calibration
+    offset d entering as J'[-f + d; 0]) driven by the compiled robust law gives the true
+    dchi/dt = [xdot; zdot; sigma_dot] (eq 36); Q dJcl/dchi' (eqs 35, 37-38) uses the compiled T
+    and C. ``progress(stage, i)`` reports "reference" and "plant" sample counts.
+    """
+    import time
+
+    import pinocchio as pin
+
+    seconds: dict[str, float] = {}
+    n, m = spec.n, spec.m
+    params = np.array(spec.params_vector())
+    kf, ks, kpi, ksigma = params[:4]
+    f_star, s_star = params[4 : 4 + m], params[4 + m :]
+    big_k = kf + 1
+    S = states
+
+    def tick(stage: str) -> Callable[[int], None] | None:
+        return None if progress is None else (lambda i: progress(stage, i))
+
+    t0 = time.perf_counter()
+    bt = reference_batch(ref, S.q, S.qdot, tick("reference"))
+    seconds["reference"] = time.perf_counter() - t0
+
+    xdot = _mv(bt.J, S.qdot)
+    fdot = S.stiffness * xdot[:, :m]
+
+    t0 = time.perf_counter()
+    cb = _CBatch(ctrl)
+    tau_c, sdot_c = cb.law(S.q, S.qdot, S.f, fdot, S.sigma)
+    c = cb.terms(S.q, S.qdot)
+    std = CController(ctrl.lib_path, spec.name, "standard")
+    tau_std_c = _CBatch(std).law_standard(S.q, S.qdot, S.f)
+    seconds["compiled"] = time.perf_counter() - t0
+
+    # reference laws (Reference.law_standard / law_robust, vectorised)
+    t0 = time.perf_counter()
+    du = np.concatenate([big_k * (S.f - f_star), ks * (bt.x[:, m:] - s_star)], axis=1)
+    d2u_xdot = np.concatenate([big_k * fdot, ks * xdot[:, m:]], axis=1)
+    v_std = -np.concatenate([kf * (S.f - f_star) - f_star, ks * (bt.x[:, m:] - s_star)], axis=1)
+    C_ref = bt.C_skew + bt.C_sym
+    mu = np.concatenate([-S.sigma, np.zeros((len(S), n - m))], axis=1)
+    v_ext = -np.linalg.solve(bt.T, (_mv(C_ref, kpi * du) + kpi * d2u_xdot)[..., None])[..., 0] + mu
+    z = bt.pi + kpi * du
+    g = bt.g if bt.g is not None else 0.0  # gravity compensation u += g(q) (Reference laws)
+    tau_ref = _mv(_tr(bt.J), v_std + v_ext) + g
+    sdot_ref = ksigma * np.einsum("nab,na->nb", bt.T[:, :, :m], z)
+    tau_std_ref = _mv(_tr(bt.J), v_std) + g
+
+    # the plant: ABA at every sample with the compiled torque, the chain force and the offset
+    ext = np.concatenate([-S.f + S.d, np.zeros((len(S), n - m))], axis=1)
+    tau_joint = tau_c + _mv(_tr(bt.J), ext) - _mv(ref.B, S.qdot)
+    model, data = ref.model, ref.data
+    idx = np.array(ref.idx)
+    qf, vf, tf = np.zeros(model.nv), np.zeros(model.nv), np.zeros(model.nv)
+    qddot = np.empty((len(S), n))
+    every = max(1, len(S) // 100)
+    for i in range(len(S)):
+        qf[idx], vf[idx], tf[idx] = S.q[i], S.qdot[i], tau_joint[i]
+        qddot[i] = pin.aba(model, data, qf, vf, tf)[idx]
+        if progress is not None and (i + 1) % every == 0:
+            progress("plant", i + 1)
+    mdot = np.einsum("nabj,nj->nab", bt.dM, S.qdot)
+    pdot = _mv(bt.M, qddot) + _mv(mdot, S.qdot)
+    pidot = _mv(bt.dpi_dq, S.qdot) + _mv(bt.T, np.linalg.solve(_tr(bt.J), pdot[..., None])[..., 0])
+    zdot = pidot + kpi * d2u_xdot
+    dchi = np.concatenate([xdot, zdot, sdot_c], axis=1)
+    grad = np.concatenate([du, z, (S.sigma - S.d) / ksigma], axis=1)
+    Q = q_matrix_batch(c["T"], c["C_skew"] + c["C_sym"], kpi, ksigma, m)
+    Qg = _mv(Q, grad)
+    seconds["plant"] = time.perf_counter() - t0
+    return BatchEvaluation(
+        spec=spec,
+        params=params,
+        states=S,
+        ref=bt,
+        c=c,
+        fdot=fdot,
+        tau_c=tau_c,
+        sdot_c=sdot_c,
+        tau_std_c=tau_std_c,
+        tau_ref=tau_ref,
+        sdot_ref=sdot_ref,
+        tau_std_ref=tau_std_ref,
+        du=du,
+        d2u_xdot=d2u_xdot,
+        z=z,
+        grad=grad,
+        dchi=dchi,
+        Qg=Qg,
+        seconds=seconds,
+    )
+
+
+def _rel_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Per-sample |a - b| / |b| (Frobenius over the trailing axes)."""
+    axes = tuple(range(1, a.ndim))
+    num = np.sqrt(np.sum((a - b) ** 2, axis=axes))
+    den = np.sqrt(np.sum(b**2, axis=axes))
+    return num / np.maximum(den, 1e-300)
+
+
+def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Batched a^-1 b for vectors b."""
+    return np.linalg.solve(a, b[..., None])[..., 0]
+
+
+def eq43_rhs(bt: BatchTerms, qdot: np.ndarray) -> np.ndarray:
+    """The right side of eq 43, (dpi/dq) qdot - T J^-T dKE/dq' (reference terms)."""
+    return _mv(bt.dpi_dq, qdot) - _mv(bt.T, _solve(_tr(bt.J), bt.dKE_dq))
+
+
+def batch_residuals(ev: BatchEvaluation) -> dict[str, np.ndarray]:
+    """Per-sample residual of every check of VERIFY_TOLERANCES except c_vs_casadi."""
+    c, bt, S = ev.c, ev.ref, ev.states
+    m = ev.spec.m
+    kpi, ksigma = ev.params[2], ev.params[3]
+    T, Cs, Cy = c["T"], c["C_skew"], c["C_sym"]
+    res: dict[str, np.ndarray] = {}
+    res["T_symmetric"] = _rel_rows(T, _tr(T))
+    eig_t = np.linalg.eigvalsh(0.5 * (T + _tr(T)))
+    res["T_posdef"] = -eig_t[:, 0] / np.maximum(np.abs(eig_t[:, -1]), 1e-300)
+    A = c["J"] @ np.linalg.solve(c["M"], _tr(c["J"]))
+    res["TT_minus_A"] = _rel_rows(T @ T, A)
+    res["xdot_minus_T_pi"] = _rel_rows(_mv(T, c["pi"]), _mv(c["J"], S.qdot))
+    ke = 0.5 * np.einsum("ni,nij,nj->n", S.qdot, c["M"], S.qdot)
+    res["KE_minus_half_pi_sq"] = np.abs(ke - 0.5 * np.einsum("ni,ni->n", c["pi"], c["pi"])) / (
+        np.maximum(ke, 1e-300)
+    )
+    res["cskew_skew"] = _rel_rows(Cs, -_tr(Cs))
+    rhs43 = eq43_rhs(bt, S.qdot)
+    res["eq43_residual"] = _rel_rows(-_mv(Cs, c["pi"]), rhs43)
+    res["closed_loop_residual"] = _rel_rows(ev.dchi, ev.Qg)
+    Q = q_matrix_batch(T, Cs + Cy, kpi, ksigma, m)
+    res["max_eig_symQ"] = np.linalg.eigvalsh(0.5 * (Q + _tr(Q)))[:, -1]
+    n = ev.spec.n
+    gx, gz = ev.grad[:, :n], ev.grad[:, n : 2 * n]
+    rate = np.einsum("ni,ni->n", ev.grad, ev.dchi)
+    predicted = -kpi * np.einsum("ni,nij,nj->n", gx, T, gx) - np.einsum("ni,nij,nj->n", gz, Cy, gz)
+    scale = np.linalg.norm(ev.grad, axis=1) * np.linalg.norm(ev.dchi, axis=1)
+    scale = np.maximum(scale, 1e-300)
+    res["energy_rate_residual"] = np.abs(rate - predicted) / scale
+    res["energy_rate_max"] = rate / scale
+    res["c_vs_numpy"] = np.maximum.reduce(
+        [
+            _rel_rows(ev.tau_c, ev.tau_ref),
+            _rel_rows(ev.sdot_c, ev.sdot_ref),
+            _rel_rows(ev.tau_std_c, ev.tau_std_ref),
+        ]
+    )
+    return res
+
+
+def summarise(name: str, values: np.ndarray, tolerance: float | None = None) -> CheckResult:
+    """Worst and median of one check's per-sample residuals (NaN counts as the worst)."""
+    tol = VERIFY_TOLERANCES[name] if tolerance is None else tolerance
+    worst = float(np.max(values)) if not np.any(np.isnan(values)) else float("nan")
+    return CheckResult(
+        name, VERIFY_DESCRIPTIONS.get(name, name), worst, float(np.median(values)), tol, len(values)
+    )
+
+
+def casadi_residuals(ev: BatchEvaluation, functions: dict[str, object]) -> np.ndarray:
+    """Per-sample largest relative difference between the compiled C and derive's CasADi
+    functions (``Derivation.functions()``), evaluated in Python with ``Function.map``."""
+    import casadi as cs
+
+    S = ev.states
+    N, n = S.q.shape
+    law, std, terms = functions["law"], functions["law_standard"], functions["terms"]
+    assert isinstance(law, cs.Function) and isinstance(std, cs.Function)
+    assert isinstance(terms, cs.Function)
+    P = np.repeat(ev.params[:, None], N, axis=1)
+    tau, sdot = (
+        np.asarray(v).T for v in law.map(N)(S.q.T, S.qdot.T, S.f.T, ev.fdot.T, S.sigma.T, P)
+    )
+    tau_std = np.asarray(std.map(N)(S.q.T, S.qdot.T, S.f.T, P)).T
+    out = terms.map(N)(S.q.T, S.qdot.T)
+    names = ("x", "J", "M", "T", "pi", "C_skew", "C_sym")
+    rows = [_rel_rows(ev.tau_c, tau), _rel_rows(ev.sdot_c, sdot), _rel_rows(ev.tau_std_c, tau_std)]
+    for name, val in zip(names, out, strict=True):
+        a = np.asarray(val)
+        if a.shape == (n, N):
+            b = a.T
+        else:  # n x (n N): block i is columns i n .. (i + 1) n
+            b = a.reshape(n, N, n).transpose(1, 0, 2)
+        rows.append(_rel_rows(ev.c[name], b))
+    return np.maximum.reduce(rows)
+
+
+#: Terms that a wrong robust law could have added to (or dropped from) zdot, for the diagnosis.
+def closed_loop_sums(ev: BatchEvaluation) -> dict[str, object]:
+    """Sums over the samples for :func:`diagnosis_from_sums` (they add up across chunks): the
+    squared norm of the closed-loop residual e = dchi/dt - Q dJcl/dchi' in its x, z and sigma
+    rows, and for each candidate term t of the z rows, sum e_z.t and sum t.t."""
+    n, m = ev.spec.n, ev.spec.m
+    kpi = ev.params[2]
+    e = ev.dchi - ev.Qg
+    ez = e[:, n : 2 * n]
+    T = ev.c["T"]
+    zeros = np.zeros((len(ev), n - m))
+    cands = {
+        "C_skew kpi dU/dx'": _mv(ev.c["C_skew"], kpi * ev.du),
+        "C_sym kpi dU/dx'": _mv(ev.c["C_sym"], kpi * ev.du),
+        "kpi d2U/dx2 xdot": kpi * ev.d2u_xdot,
+        "T [sigma; 0]": _mv(T, np.concatenate([ev.states.sigma, zeros], axis=1)),
+        "T [d; 0]": _mv(T, np.concatenate([ev.states.d, zeros], axis=1)),
+    }
+    return {
+        "blocks": {
+            "x": float(np.sum(e[:, :n] ** 2)),
+            "z": float(np.sum(ez**2)),
+            "sigma": float(np.sum(e[:, 2 * n :] ** 2)),
+        },
+        "zt": {k: float(np.sum(ez * t)) for k, t in cands.items()},
+        "tt": {k: float(np.sum(t * t)) for k, t in cands.items()},
+    }
+
+
+def add_sums(a: dict[str, object] | None, b: dict[str, object]) -> dict[str, object]:
+    """The sums of two chunks (``a`` may be None)."""
+    if a is None:
+        return b
+    return {
+        key: {k: a[key][k] + v for k, v in b[key].items()}  # type: ignore[index,union-attr]
+        for key in ("blocks", "zt", "tt")
+    }
+
+
+def diagnosis_from_sums(sums: dict[str, object]) -> dict[str, object]:
+    """The diagnosis of :func:`diagnose_closed_loop` from :func:`closed_loop_sums`."""
+    blocks_sq: dict[str, float] = sums["blocks"]  # type: ignore[assignment]
+    zt: dict[str, float] = sums["zt"]  # type: ignore[assignment]
+    tt: dict[str, float] = sums["tt"]  # type: ignore[assignment]
+    zz = blocks_sq["z"]
+    fits = {}
+    for name in zt:
+        a = zt[name] / tt[name] if tt[name] > 0 else 0.0
+        rest = max(zz - 2 * a * zt[name] + a * a * tt[name], 0.0)
+        fits[name] = {"coefficient": a, "misfit": float(np.sqrt(rest / zz)) if zz > 0 else 0.0}
+    best = min(fits, key=lambda k: fits[k]["misfit"]) if zz > 0 else None
+    explained = best is not None and fits[best]["misfit"] < 1e-6
+    return {
+        "residual_norm": float(np.sqrt(sum(blocks_sq.values()))),
+        "blocks": {k: float(np.sqrt(v)) for k, v in blocks_sq.items()},
+        "fits": fits,
+        "explanation": (
+            f"zdot differs from eq 35 by {fits[best]['coefficient']:+.6g} x {best}"
+            if explained and best is not None
+            else None
+        ),
+    }
+
+
+def diagnose_closed_loop(ev: BatchEvaluation) -> dict[str, object]:
+    """Where the closed-loop residual dchi/dt - Q dJcl/dchi' sits, and what explains it.
+
+    Returns the residual's norm in the x, z and sigma rows, and for each candidate term t
+    (C_skew kpi dU/dx', C_sym kpi dU/dx', kpi d2U/dx2 xdot, T [sigma; 0], T [d; 0]) the
+    least-squares coefficient a over all samples of e_z ~ a t and the relative misfit
+    |e_z - a t| / |e_z|: a misfit near 0 means the compiled law differs from eq 31 by a t.
+    """
+    return diagnosis_from_sums(closed_loop_sums(ev))
+
+
+# ---------------------------------------------------------------------------- process pool
+#: Per worker process: (spec, Reference, CController, CasADi functions or None) by
+#: (spec path, library path).
+_WORKER_CACHE: dict[tuple[str, str, bool], tuple] = {}
+
+
+def chunk_residuals(
+    spec_path: str, lib_path: str, states: BatchStates, casadi: bool = True
+) -> dict[str, object]:
+    """Every per-sample residual (and c_vs_casadi when ``casadi`` and derive supports the spec),
+    the force rates and :func:`closed_loop_sums` of one chunk of states; a top-level function
+    for process-pool workers, which keep the loaded spec, reference and library."""
+    from phforce.spec import load_spec
+
+    key = (spec_path, lib_path, casadi)
+    if key not in _WORKER_CACHE:
+        spec = load_spec(spec_path)
+        ref = Reference(spec)
+        ctrl = CController(Path(lib_path), spec.name, "robust")
+        functions = None
+        if casadi:
+            try:
+                from phforce.derive.law import derive
+
+                functions = derive(spec).functions()
+            except (NotImplementedError, KeyError, RuntimeError):
+                functions = None
+        _WORKER_CACHE[key] = (spec, ref, ctrl, functions)
+    spec, ref, ctrl, functions = _WORKER_CACHE[key]
+    ev = evaluate_batch(spec, ctrl, ref, states)
+    res = batch_residuals(ev)
+    if functions is not None:
+        res["c_vs_casadi"] = casadi_residuals(ev, functions)
+    return {"residuals": res, "fdot": ev.fdot, "sums": closed_loop_sums(ev), "seconds": ev.seconds}
+
+
+def parallel_residuals(
+    spec: RobotSpec,
+    lib: Path,
+    states: BatchStates,
+    *,
+    workers: int = 2,
+    casadi: bool = True,
+    chunks: int | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> dict[str, object]:
+    """:func:`chunk_residuals` over ``chunks`` (default 4 x workers) slices of ``states`` on a
+    ProcessPoolExecutor (spawn) with ``workers`` processes; the results concatenated in order.
+    ``progress(done_samples)`` after each chunk."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    N = len(states)
+    k = max(1, min(N, chunks if chunks is not None else 4 * workers))
+    bounds = np.linspace(0, N, k + 1).astype(int)
+    parts = [states.take(slice(a, b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+    ctx = multiprocessing.get_context("spawn")
+    out_res: dict[str, list[np.ndarray]] = {}
+    fdot: list[np.ndarray] = []
+    sums = None
+    done = 0
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        futures = [
+            pool.submit(chunk_residuals, str(spec.path), str(Path(lib).resolve()), part, casadi)
+            for part in parts
+        ]
+        for part, fut in zip(parts, futures, strict=True):
+            r = fut.result()
+            for name, values in r["residuals"].items():  # type: ignore[union-attr]
+                out_res.setdefault(name, []).append(values)
+            fdot.append(r["fdot"])  # type: ignore[arg-type]
+            sums = add_sums(sums, r["sums"])  # type: ignore[arg-type]
+            done += len(part)
+            if progress is not None:
+                progress(done)
+    return {
+        "residuals": {name: np.concatenate(v) for name, v in out_res.items()},
+        "fdot": np.concatenate(fdot),
+        "sums": sums,
     }

@@ -1,9 +1,19 @@
 """An independent NumPy + Pinocchio reference of the model and of both control laws.
 
 It shares no code with the CasADi path (phforce.derive): M(q) and its exact derivatives come from
-Pinocchio's CRBA and RNEA derivatives, the tool Jacobian and its exact derivative from Pinocchio's
+Pinocchio's CRBA and RNEA derivatives, the gravity torque g(q) from Pinocchio's generalized
+gravity, the tool Jacobians (linear and angular) and their exact derivatives from Pinocchio's
 frame Jacobian and its time variation, T from a symmetric eigendecomposition (not the closed
 form), dT/dq from the Sylvester identity in the eigenbasis (method notes), and C_skew from eq 7.
+
+Task coordinates (any n; x reordered so that the constrained r come first):
+* ``polar`` as before (hand-written derivatives);
+* ``spherical`` and ``cartesian``: x = h(e) of the tool position e, with h's exact gradient and
+  Hessian from a small second-order forward-mode "jet" (:class:`Jet`), not from CasADi;
+* ``pose``: position plus the rotation vector phi = log(R_ref' R), with its derivative
+  phi' = Jl^-1(phi) omega (the inverse left Jacobian of SO(3)) and the exact derivative of
+  Jl^-1, each with its own series branch near phi = 0 (the CasADi path uses a different
+  formula: asin(|v|)/|v| v of the skew part v of R_ref' R).
 """
 
 from __future__ import annotations
@@ -15,6 +25,105 @@ import pinocchio as pin
 
 from phforce.errors import PhforceError
 from phforce.spec import PLANES, RobotSpec
+
+#: Below this rotation angle (rad) the chart's coefficients use their Taylor series.
+SERIES_ANGLE = 0.05
+
+
+class Jet:
+    """A scalar with its exact gradient and Hessian in k inputs (second-order forward mode)."""
+
+    __slots__ = ("v", "g", "h")
+
+    def __init__(self, v: float, g: np.ndarray, h: np.ndarray) -> None:
+        self.v, self.g, self.h = float(v), g, h
+
+    @staticmethod
+    def inputs(values: np.ndarray) -> list[Jet]:
+        """Independent variables: one jet per entry of ``values``."""
+        k = len(values)
+        return [Jet(v, np.eye(k)[i], np.zeros((k, k))) for i, v in enumerate(values)]
+
+    def _lift(self, o: Jet | float) -> Jet:
+        if isinstance(o, Jet):
+            return o
+        return Jet(o, np.zeros_like(self.g), np.zeros_like(self.h))
+
+    def __add__(self, o: Jet | float) -> Jet:
+        o = self._lift(o)
+        return Jet(self.v + o.v, self.g + o.g, self.h + o.h)
+
+    def __sub__(self, o: Jet | float) -> Jet:
+        o = self._lift(o)
+        return Jet(self.v - o.v, self.g - o.g, self.h - o.h)
+
+    def __mul__(self, o: Jet | float) -> Jet:
+        o = self._lift(o)
+        gg = np.outer(self.g, o.g)
+        return Jet(
+            self.v * o.v, self.v * o.g + o.v * self.g, self.v * o.h + o.v * self.h + gg + gg.T
+        )
+
+    def _unary(self, f: float, d1: float, d2: float) -> Jet:
+        return Jet(f, d1 * self.g, d1 * self.h + d2 * np.outer(self.g, self.g))
+
+    def sqrt(self) -> Jet:
+        """sqrt(self)."""
+        r = np.sqrt(self.v)
+        return self._unary(r, 0.5 / r, -0.25 / (r * self.v))
+
+    @staticmethod
+    def atan2(y: Jet, x: Jet) -> Jet:
+        """atan2(y, x) with exact first and second derivatives."""
+        r2 = x.v * x.v + y.v * y.v
+        fy, fx = x.v / r2, -y.v / r2
+        fyy, fxx, fxy = -2 * x.v * y.v / r2**2, 2 * x.v * y.v / r2**2, (y.v**2 - x.v**2) / r2**2
+        xy = np.outer(x.g, y.g)
+        h = (
+            fy * y.h
+            + fx * x.h
+            + fyy * np.outer(y.g, y.g)
+            + fxx * np.outer(x.g, x.g)
+            + fxy * (xy + xy.T)
+        )
+        return Jet(np.arctan2(y.v, x.v), fy * y.g + fx * x.g, h)
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """[v]x, the cross-product matrix."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def so3_log(r: np.ndarray) -> np.ndarray:
+    """The rotation vector phi of a rotation matrix (|phi| < pi), series branch near 0."""
+    c = np.clip(0.5 * (np.trace(r) - 1.0), -1.0, 1.0)
+    w = 0.5 * np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
+    sn = np.linalg.norm(w)
+    theta = np.arctan2(sn, c)
+    if theta < SERIES_ANGLE:
+        t2 = theta * theta
+        k = 1.0 + t2 / 6.0 + 7.0 * t2 * t2 / 360.0 + 31.0 * t2**3 / 15120.0  # theta / sin(theta)
+    else:
+        k = theta / sn
+    return k * w
+
+
+def so3_jl_inv(phi: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Jl^-1(phi) = I - [phi]x / 2 + beta [phi]x^2 (phi' = Jl^-1 omega for R' R^T = [omega]x),
+    with beta(theta) = 1/theta^2 - (1 + cos theta) / (2 theta sin theta) and beta'(theta)/theta."""
+    theta = float(np.linalg.norm(phi))
+    t2 = theta * theta
+    if theta < SERIES_ANGLE:
+        beta = 1 / 12 + t2 / 720 + t2**2 / 30240 + t2**3 / 1209600
+        dbeta = 1 / 360 + t2 / 7560 + t2**2 / 201600 + t2**3 / 5987520  # beta'(theta) / theta
+    else:
+        sn, cs_ = np.sin(theta), np.cos(theta)
+        beta = 1 / t2 - (1 + cs_) / (2 * theta * sn)
+        # d/dtheta of (1 + c) / (2 theta s) is (-theta s^2 - (1 + c)(s + theta c)) / (2 theta^2 s^2)
+        dq = (-sn * theta * sn - (1 + cs_) * (sn + theta * cs_)) / (2 * t2 * sn * sn)
+        dbeta = (-2 / (t2 * theta) - dq) / theta
+    p = skew(phi)
+    return np.eye(3) - 0.5 * p + beta * p @ p, beta, dbeta
 
 
 @dataclass
@@ -56,8 +165,13 @@ class Reference:
     def __init__(self, spec: RobotSpec) -> None:
         self.spec = spec
         self.model = pin.buildModelFromUrdf(str(spec.urdf))
-        self.model.gravity.linear[:] = 0.0  # the paper's model has no gravity potential
+        # the plant (joint_accel) and g(q) use the spec's gravity; M and its derivatives come from
+        # a gravity-free copy, so that RNEA derivatives are those of M(q) a alone
+        self.model.gravity.linear[:] = np.array(spec.gravity)
         self.data = self.model.createData()
+        self.model0 = pin.buildModelFromUrdf(str(spec.urdf))
+        self.model0.gravity.linear[:] = 0.0
+        self.data0 = self.model0.createData()
         self.n, self.m = spec.n, spec.m
         if self.model.nv != self.n:
             raise PhforceError(
@@ -67,9 +181,15 @@ class Reference:
         self.idx = [self.model.joints[self.model.getJointId(j)].idx_v for j in spec.joints]
         self.ee = self.model.getFrameId(spec.ee_frame)
         self.base = self.model.getFrameId(spec.base_frame)
+        self.frame = self.model.getFrameId(spec.task.frame or spec.base_frame)
         self.B = np.array(spec.damping)
         self.plane = PLANES[spec.task.plane]
         self.anchor = np.array(spec.task.anchor)
+        self.order = list(spec.task.order)
+        self.r_ref = pin.rpy.rpyToMatrix(*spec.task.reference_rpy)
+        self.axes = (
+            ["xyz".index(a) for a in spec.task.coordinates] if spec.task.kind == "cartesian" else []
+        )
 
     # --- kinematics -------------------------------------------------------------------------
     def _full(self, v: np.ndarray) -> np.ndarray:
@@ -77,29 +197,97 @@ class Reference:
         out[self.idx] = v
         return out
 
-    def tool_kinematics(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Tool position e (3), its Jacobian de/dq (3 x n) and d2e/dq dq (3 x n x n), base frame."""
+    def kinematics(self, q: np.ndarray) -> dict[str, np.ndarray]:
+        """The tool frame in the task frame: position ``e`` (3), rotation ``R`` (3 x 3), linear and
+        angular Jacobians ``je``, ``jw`` (3 x n, angular: R' R^T = [jw qdot]x) and their exact
+        derivatives ``hess``, ``dw`` (3 x n x n, d/dq_j in [:, :, j])."""
         model, data, n = self.model, self.data, self.n
         qf = self._full(q)
         pin.computeJointJacobians(model, data, qf)
         pin.updateFramePlacements(model, data)
         frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        jb = pin.getFrameJacobian(model, data, self.base, frame)
-        if np.abs(jb).max() > 0:
-            raise PhforceError(f"base frame '{self.spec.base_frame}' moves with the joints")
-        rb = data.oMf[self.base].rotation
-        e = rb.T @ (data.oMf[self.ee].translation - data.oMf[self.base].translation)
-        je = rb.T @ pin.getFrameJacobian(model, data, self.ee, frame)[:3][:, self.idx]
+        for fid, key in ((self.base, "base_frame"), (self.frame, "task.frame")):
+            jb = pin.getFrameJacobian(model, data, fid, frame)
+            if np.abs(jb).max() > 0:
+                raise PhforceError(f"{key} '{model.frames[fid].name}' moves with the joints")
+        rb = data.oMf[self.frame].rotation
+        e = rb.T @ (data.oMf[self.ee].translation - data.oMf[self.frame].translation)
+        rot = rb.T @ data.oMf[self.ee].rotation
+        jac = pin.getFrameJacobian(model, data, self.ee, frame)[:, self.idx]
+        je, jw = rb.T @ jac[:3], rb.T @ jac[3:]
         hess = np.zeros((3, n, n))
+        dw = np.zeros((3, n, n))
         for j in range(n):
-            # dJ/dt with qdot = e_j is exactly dJ/dq_j (linear part, world-aligned frame)
+            # dJ/dt with qdot = e_j is exactly dJ/dq_j (world-aligned frame, both parts)
             pin.computeJointJacobiansTimeVariation(model, data, qf, self._full(np.eye(n)[j]))
-            djdt = pin.getFrameJacobianTimeVariation(model, data, self.ee, frame)
-            hess[:, :, j] = rb.T @ djdt[:3][:, self.idx]
-        return e, je, hess
+            djdt = pin.getFrameJacobianTimeVariation(model, data, self.ee, frame)[:, self.idx]
+            hess[:, :, j] = rb.T @ djdt[:3]
+            dw[:, :, j] = rb.T @ djdt[3:]
+        return {"e": e, "R": rot, "je": je, "jw": jw, "hess": hess, "dw": dw}
+
+    def tool_kinematics(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Tool position e (3), its Jacobian de/dq (3 x n) and d2e/dq dq (3 x n x n), task frame."""
+        k = self.kinematics(q)
+        return k["e"], k["je"], k["hess"]
 
     def task(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """x = [r; s] (polar about the anchor), J = dx/dq and dJ/dq_j in dJ[:, :, j]."""
+        """x = [r; s], J = dx/dq and dJ/dq_j in dJ[:, :, j]: the natural coordinates of the task
+        type, reordered so that the constrained ones come first (``spec.task.order``)."""
+        kind = self.spec.task.kind
+        if kind == "polar":
+            x, J, dJ = self._polar(q)
+        elif kind == "pose":
+            x, J, dJ = self._pose(q)
+        else:
+            x, J, dJ = self._position_map(q)
+        o = self.order
+        return x[o], J[o], dJ[o]
+
+    def _position_map(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """x = h(e) (cartesian axes, spherical about the anchor) via jets of h."""
+        e, je, hess = self.tool_kinematics(q)
+        if self.spec.task.kind == "cartesian":
+            hs = [Jet.inputs(e)[a] for a in self.axes]
+        else:  # spherical
+            d = [v - a for v, a in zip(Jet.inputs(e), self.anchor, strict=True)]
+            rxy2 = d[0] * d[0] + d[1] * d[1]
+            rho = (rxy2 + d[2] * d[2]).sqrt()
+            hs = [rho, Jet.atan2(d[1], d[0]), Jet.atan2(d[2], rxy2.sqrt())]
+        return self._compose(hs, je, hess)
+
+    def _compose(
+        self, hs: list[Jet], je: np.ndarray, hess: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """x = h(e(q)): J = h_e je, dJ_j = (h_ee je_j) je + h_e hess_j."""
+        x = np.array([h.v for h in hs])
+        grad = np.array([h.g for h in hs])
+        J = grad @ je
+        dJ = np.zeros((len(hs), self.n, self.n))
+        for j in range(self.n):
+            dJ[:, :, j] = np.array([h.h @ je[:, j] for h in hs]) @ je + grad @ hess[:, :, j]
+        return x, J, dJ
+
+    def _pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """x = [e; phi], phi = log(R_ref' R): phi' = Jl^-1(phi) R_ref' jw qdot."""
+        k = self.kinematics(q)
+        n = self.n
+        phi = so3_log(self.r_ref.T @ k["R"])
+        jinv, beta, dbeta = so3_jl_inv(phi)
+        om = self.r_ref.T @ k["jw"]  # 3 x n
+        jphi = jinv @ om
+        P = skew(phi)
+        dJ = np.zeros((6, n, n))
+        dJ[:3] = k["hess"]
+        for j in range(n):
+            dp = jphi[:, j]  # dphi/dq_j
+            D = skew(dp)
+            djinv = -0.5 * D + dbeta * (phi @ dp) * P @ P + beta * (D @ P + P @ D)
+            dJ[3:, :, j] = djinv @ om + jinv @ (self.r_ref.T @ k["dw"][:, :, j])
+        x = np.concatenate([k["e"], phi])
+        return x, np.vstack([k["je"], jphi]), dJ
+
+    def _polar(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """x = [r, s] (polar about the anchor, natural order), J and dJ/dq_j."""
         e, je, hess = self.tool_kinematics(q)
         i0, i1 = self.plane
         d = np.array([e[i0] - self.anchor[i0], e[i1] - self.anchor[i1]])
@@ -125,7 +313,7 @@ class Reference:
 
     def mass(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """M(q) (CRBA) and dM/dq_j in dM[:, :, j] (RNEA derivatives at v = 0, a = e_k)."""
-        model, data, n = self.model, self.data, self.n
+        model, data, n = self.model0, self.data0, self.n
         qf = self._full(q)
         M = pin.crba(model, data, qf)
         M = np.triu(M) + np.triu(M, 1).T
@@ -138,6 +326,14 @@ class Reference:
             )
             dM[:, k, :] = np.asarray(dtau_dq)[np.ix_(self.idx, self.idx)]
         return M, dM
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """g(q) (Pinocchio's generalized gravity with the spec's gravity vector), or zeros when the
+        spec turns gravity compensation off."""
+        if not self.spec.gravity_compensation:
+            return np.zeros(self.n)
+        g = pin.computeGeneralizedGravity(self.model, self.data, self._full(q))
+        return np.asarray(g)[self.idx]
 
     def terms(self, q: np.ndarray, qdot: np.ndarray) -> Terms:
         """Every model term of the method at (q, qdot)."""
@@ -180,11 +376,11 @@ class Reference:
     def law_standard(
         self, q: np.ndarray, qdot: np.ndarray, f: np.ndarray, params: np.ndarray
     ) -> np.ndarray:
-        """Standard energy shaping, u = J' v with v = -[kf ft - f*; ks st] (eqs 16, 9)."""
+        """Standard energy shaping, u = J' v + g with v = -[kf ft - f*; ks st] (eqs 16, 9)."""
         kf, ks, _, _, f_star, s_star = self._split(params)
         x, J, _ = self.task(q)
         v = -np.concatenate([kf * (f - f_star) - f_star, ks * (x[self.m :] - s_star)])
-        return J.T @ v
+        return J.T @ v + self.gravity(q)
 
     def law_robust(
         self,
@@ -196,7 +392,7 @@ class Reference:
         params: np.ndarray,
         terms: Terms | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Robust law (eqs 27-34, C at pi): returns (tau, sigma_dot)."""
+        """Robust law (eqs 27-34, C at pi), plus g(q): returns (tau, sigma_dot)."""
         kf, ks, kpi, ksigma, f_star, s_star = self._split(params)
         m, n = self.m, self.n
         t = terms if terms is not None else self.terms(q, qdot)
@@ -209,7 +405,7 @@ class Reference:
         v_ext = -np.linalg.solve(t.T, C @ (kpi * du) + kpi * d2u_xdot) + mu
         z = t.pi + kpi * du
         sigma_dot = ksigma * t.T[:, :m].T @ z
-        return t.J.T @ (v_std + v_ext), sigma_dot
+        return t.J.T @ (v_std + v_ext) + self.gravity(q), sigma_dot
 
     # --- plant ------------------------------------------------------------------------------
     def joint_accel(self, q: np.ndarray, qdot: np.ndarray, tau: np.ndarray) -> np.ndarray:

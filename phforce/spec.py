@@ -22,8 +22,22 @@ from typing import Any
 from phforce.errors import SpecError
 
 ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
-TASK_TYPES = ("polar",)
+TASK_TYPES = ("polar", "spherical", "cartesian", "pose")
 PLANES = {"xy": (0, 1), "yz": (1, 2), "zx": (2, 0)}
+#: Natural coordinate names of each task type (before r is moved to the front).
+TASK_COORDINATES = {
+    "polar": ("distance", "angle"),
+    "spherical": ("distance", "azimuth", "elevation"),
+    "cartesian": ("x", "y", "z"),
+    "pose": ("x", "y", "z", "rx", "ry", "rz"),
+}
+#: Coordinates measured in radians (``targets.s_deg`` is allowed only when every s is one).
+ANGULAR_COORDINATES = ("angle", "azimuth", "elevation", "rx", "ry", "rz")
+#: Choices of ``[derive] law``: ``closed_form`` (n = 2: the whole law is CasADi SX with the
+#: closed-form 2x2 square root), ``kernels`` (any n: CasADi kernels for x, J, M, g and their
+#: derivatives; the matrix functions run in the C runtime) and ``auto`` (closed_form for n = 2).
+LAW_CHOICES = ("auto", "closed_form", "kernels")
+DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
 
 _SCHEMA: dict[str, Any] = {
     "name": str,
@@ -31,8 +45,19 @@ _SCHEMA: dict[str, Any] = {
     "joints": list,
     "base_frame": str,
     "ee_frame": str,
-    "task": {"type": str, "plane": str, "anchor": list, "m": int},
-    "dynamics": {"damping": list},
+    "task": {
+        "type": str,
+        "plane": str,
+        "anchor": list,
+        "m": int,
+        "constrained": list,
+        "frame": str,
+        "axes": list,
+        "reference_rpy": list,
+        "reference_rpy_deg": list,
+    },
+    "dynamics": {"damping": list, "gravity": list, "gravity_compensation": bool},
+    "derive": {"law": str, "jacobi_sweeps": int},
     "gains": {"kf": float, "ks": float, "kpi": float, "ksigma": float},
     "targets": {"f": list, "s": list, "s_deg": list},
     "servo": {"period_s": float, "fdot_cutoff_hz": float},
@@ -46,6 +71,15 @@ _SCHEMA: dict[str, Any] = {
         "push_duration_s": float,
         "push_force": list,
     },
+    "safety": {
+        "cond_J_max": float,
+        "force_range_N": list,
+        "sigma_max": list,
+        "tau_max": list,
+        "tau_rate_max": list,
+        "safe_damping": list,
+    },
+    "monitor": {"stiffness": list, "force_offset": list, "tol_abs": float, "tol_rel": float},
 }
 _REQUIRED = (
     "name",
@@ -64,18 +98,46 @@ _REQUIRED = (
 
 @dataclass(frozen=True)
 class TaskSpec:
-    """Task coordinates x = [r; s]. ``polar``: r = distance to ``anchor``, s = angle in ``plane``.
+    """Task coordinates x = [r; s] of the end-effector frame's origin (and orientation).
+
+    ``polar``: distance to ``anchor`` and angle about it in ``plane``; ``spherical``: distance,
+    azimuth (about z) and elevation (from the xy plane) about ``anchor``; ``cartesian``: the
+    position components ``axes``; ``pose``: position (x, y, z) and the rotation vector
+    (rx, ry, rz) of R_ref' R, R_ref the reference orientation. All are expressed in ``frame``
+    (a URDF frame fixed to the base; None = the spec's base_frame).
+
+    ``coordinates`` are the natural coordinate names, ``order`` the natural index of each entry
+    of x: x[i] = natural[order[i]], the m constrained ones (``constrained``) first.
     """
 
     kind: str
     m: int
     anchor: tuple[float, float, float]
     plane: str
+    frame: str | None = None
+    coordinates: tuple[str, ...] = ("distance", "angle")
+    order: tuple[int, ...] = (0, 1)
+    reference_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @property
     def dim(self) -> int:
         """Dimension of x."""
-        return 2
+        return len(self.coordinates)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Names of the entries of x = [r; s], in order."""
+        return tuple(self.coordinates[i] for i in self.order)
+
+    @property
+    def constrained(self) -> tuple[str, ...]:
+        """Names of the constrained coordinates r."""
+        return self.names[: self.m]
+
+    @property
+    def free(self) -> tuple[str, ...]:
+        """Names of the free coordinates s."""
+        return self.names[self.m :]
 
 
 @dataclass(frozen=True)
@@ -108,6 +170,47 @@ class SimulationSpec:
     push_force: tuple[float, float, float]
 
 
+#: Defaults of the [safety] table (README, "Embedding in a real-time loop").
+DEFAULT_COND_J_MAX = 1.0e3
+DEFAULT_FORCE_RANGE_N = 1.0e3
+#: tau_rate_max defaults to tau_max / DEFAULT_TAU_RISE_S: full scale in 10 ms.
+DEFAULT_TAU_RISE_S = 0.01
+#: Default of [monitor] stiffness when the spec has no [environment] table, N/m.
+DEFAULT_MONITOR_STIFFNESS = 1.0e3
+DEFAULT_MONITOR_TOL_ABS = 1.0e-3
+DEFAULT_MONITOR_TOL_REL = 1.0e-3
+
+
+@dataclass(frozen=True)
+class SafetySpec:
+    """Limits phf_step enforces (runtime/include/phforce.h, phf_limits).
+
+    cond_J_max: bound on the 2-norm condition number of J; force_range (m, N): |f_i| above it is
+    a sensor fault; sigma_max (m, N): anti-windup box on sigma; tau_max (n, N m) and tau_rate_max
+    (n, N m/s): torque and torque-rate limits; damping (n, N m s/rad): the diagonal D of the safe
+    torque tau = -D qdot output on a fault.
+    """
+
+    cond_J_max: float
+    force_range: tuple[float, ...]
+    sigma_max: tuple[float, ...]
+    tau_max: tuple[float, ...]
+    tau_rate_max: tuple[float, ...]
+    damping: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class MonitorSpec:
+    """Defaults of the runtime passivity monitor (phf_monitor): the stiffness estimate k_hat (m,
+    N/m) and calibration-offset estimate d_hat (m, N) in the online Jcl, and the tolerances of the
+    per-step increase bound (tol_abs in J, tol_rel relative to Jcl)."""
+
+    stiffness: tuple[float, ...]
+    force_offset: tuple[float, ...]
+    tol_abs: float
+    tol_rel: float
+
+
 @dataclass(frozen=True)
 class RobotSpec:
     """A validated robot spec. Angles are in radians, everything else SI."""
@@ -131,6 +234,16 @@ class RobotSpec:
     environment: EnvironmentSpec | None
     simulation: SimulationSpec | None
     raw: dict[str, Any]
+    safety: SafetySpec | None = None
+    monitor: MonitorSpec | None = None
+    #: gravity acceleration in the URDF's root (world) frame, m/s^2 ([dynamics] gravity)
+    gravity: tuple[float, float, float] = DEFAULT_GRAVITY
+    #: whether the laws add the gravity torque g(q) ([dynamics] gravity_compensation)
+    gravity_compensation: bool = True
+    #: [derive] law: "closed_form" or "kernels" (resolved from "auto")
+    law: str = "closed_form"
+    #: [derive] jacobi_sweeps: fixed sweep count of the runtime eigensolver (None = default)
+    jacobi_sweeps: int | None = None
 
     @property
     def n(self) -> int:
@@ -188,6 +301,9 @@ def _check_keys(table: dict[str, Any], schema: dict[str, Any], prefix: str, wher
         elif expected is float:
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise SpecError(field, f"must be a number, got {value!r}", where)
+        elif expected is bool:
+            if not isinstance(value, bool):
+                raise SpecError(field, f"must be true or false, got {value!r}", where)
         elif not isinstance(value, expected) or isinstance(value, bool):
             raise SpecError(field, f"must be of type {expected.__name__}, got {value!r}", where)
 
@@ -238,6 +354,230 @@ def _damping(value: list, n: int, where: str) -> tuple[tuple[float, ...], ...]:
     return rows
 
 
+def _urdf_efforts(urdf: Path, joints: tuple[str, ...]) -> dict[str, float]:
+    """Effort limits (``<limit effort=...>``) of the named URDF joints; 0 where a joint has none.
+
+    Lenient: an unparsable URDF or a missing joint gives no entry (check_against_urdf reports
+    those).
+    """
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(urdf).getroot()
+    except (ET.ParseError, OSError):
+        return {}
+    out: dict[str, float] = {}
+    for joint in root.iter("joint"):
+        name = joint.get("name")
+        limit = joint.find("limit")
+        if name in joints:
+            try:
+                out[name] = float(limit.get("effort", "0")) if limit is not None else 0.0
+            except ValueError:
+                out[name] = 0.0
+    return out
+
+
+def _per_entry(
+    table: dict[str, Any],
+    key: str,
+    length: int,
+    default: tuple[float, ...],
+    where: str,
+    allow_zero: bool = False,
+) -> tuple[float, ...]:
+    """A list of ``length`` entries > 0 (>= 0 with ``allow_zero``), or ``default``."""
+    field = f"safety.{key}"
+    if key not in table:
+        return default
+    vals = _floats(table[key], field, where, length)
+    for v in vals:
+        if v < 0 or (v == 0 and not allow_zero):
+            raise SpecError(field, f"entries must be {'>= 0' if allow_zero else '> 0'}", where)
+    return vals
+
+
+def _safety(
+    s: dict[str, Any],
+    urdf: Path,
+    joints: tuple[str, ...],
+    damping: tuple[tuple[float, ...], ...],
+    m: int,
+    where: str,
+) -> SafetySpec:
+    """The [safety] table with its documented defaults (README, "Embedding in a real-time loop")."""
+    n = len(joints)
+    cond = float(s.get("cond_J_max", DEFAULT_COND_J_MAX))
+    if not (math.isfinite(cond) and cond > 1.0):
+        raise SpecError("safety.cond_J_max", f"must be a finite number > 1, got {cond}", where)
+    force_range = _per_entry(s, "force_range_N", m, (DEFAULT_FORCE_RANGE_N,) * m, where)
+    sigma_max = _per_entry(s, "sigma_max", m, force_range, where)
+    if "tau_max" in s:
+        tau_max = _per_entry(s, "tau_max", n, (), where)
+    else:
+        efforts = _urdf_efforts(urdf, joints)
+        for j in joints:
+            if j in efforts and not efforts[j] > 0:
+                raise SpecError(
+                    "safety.tau_max",
+                    f"missing, and the URDF gives joint '{j}' no effort limit to default to",
+                    where,
+                )
+        tau_max = tuple(efforts.get(j, math.inf) for j in joints)
+    rate_default = tuple(t / DEFAULT_TAU_RISE_S for t in tau_max)
+    tau_rate_max = _per_entry(s, "tau_rate_max", n, rate_default, where)
+    safe_damping = _per_entry(
+        s, "safe_damping", n, tuple(damping[i][i] for i in range(n)), where, allow_zero=True
+    )
+    return SafetySpec(cond, force_range, sigma_max, tau_max, tau_rate_max, safe_damping)
+
+
+def _monitor(t: dict[str, Any], env: EnvironmentSpec | None, m: int, where: str) -> MonitorSpec:
+    """The [monitor] table with its documented defaults."""
+    k_default = env.stiffness if env is not None else DEFAULT_MONITOR_STIFFNESS
+    stiffness = (
+        _floats(t["stiffness"], "monitor.stiffness", where, m)
+        if "stiffness" in t
+        else (k_default,) * m
+    )
+    if not all(k > 0 for k in stiffness):
+        raise SpecError("monitor.stiffness", "entries must be > 0", where)
+    offset = (
+        _floats(t["force_offset"], "monitor.force_offset", where, m)
+        if "force_offset" in t
+        else (0.0,) * m
+    )
+    tols = []
+    for key, default in (
+        ("tol_abs", DEFAULT_MONITOR_TOL_ABS),
+        ("tol_rel", DEFAULT_MONITOR_TOL_REL),
+    ):
+        v = float(t.get(key, default))
+        if not (math.isfinite(v) and v >= 0):
+            raise SpecError(f"monitor.{key}", f"must be a finite number >= 0, got {v}", where)
+        tols.append(v)
+    return MonitorSpec(stiffness, offset, tols[0], tols[1])
+
+
+def rpy_matrix(rpy: tuple[float, ...]) -> tuple[tuple[float, ...], ...]:
+    """R = Rz(yaw) Ry(pitch) Rx(roll), the URDF convention, as nested tuples (row-major)."""
+    cr, sr = math.cos(rpy[0]), math.sin(rpy[0])
+    cp, sp = math.cos(rpy[1]), math.sin(rpy[1])
+    cy, sy = math.cos(rpy[2]), math.sin(rpy[2])
+    return (
+        (cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
+        (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
+        (-sp, cp * sr, cp * cr),
+    )
+
+
+def _task(t: dict[str, Any], n: int, where: str) -> TaskSpec:
+    """The [task] table: type, coordinates, which of them are constrained (r first), frame."""
+    if "type" not in t:
+        raise SpecError("task.type", "missing", where)
+    kind = t["type"]
+    if kind not in TASK_TYPES:
+        raise SpecError("task.type", f"'{kind}' is not one of {', '.join(TASK_TYPES)}", where)
+    used = {
+        "polar": ("plane", "anchor"),
+        "spherical": ("anchor",),
+        "cartesian": ("axes",),
+        "pose": ("reference_rpy", "reference_rpy_deg"),
+    }
+    for key in ("plane", "anchor", "axes", "reference_rpy", "reference_rpy_deg"):
+        if key in t and key not in used[kind]:
+            raise SpecError(f"task.{key}", f"not used by task type '{kind}'", where)
+    plane = t.get("plane", "xy")
+    if plane not in PLANES:
+        raise SpecError("task.plane", f"must be one of {', '.join(PLANES)}", where)
+    anchor: tuple[float, ...] = (0.0, 0.0, 0.0)
+    if kind in ("polar", "spherical"):
+        if "anchor" not in t:
+            raise SpecError("task.anchor", f"missing ({kind} coordinates need an anchor)", where)
+        anchor = _floats(t["anchor"], "task.anchor", where, 3)
+    natural = TASK_COORDINATES[kind]
+    if kind == "cartesian":
+        axes = t.get("axes", list(natural))
+        if (
+            not isinstance(axes, list)
+            or not axes
+            or not all(isinstance(a, str) and a in natural for a in axes)
+            or len(set(axes)) != len(axes)
+        ):
+            raise SpecError(
+                "task.axes", f"must be distinct names among x, y, z, got {axes!r}", where
+            )
+        natural = tuple(axes)
+    rpy: tuple[float, ...] = (0.0, 0.0, 0.0)
+    if "reference_rpy" in t and "reference_rpy_deg" in t:
+        raise SpecError("task.reference_rpy", "give reference_rpy or reference_rpy_deg", where)
+    if "reference_rpy" in t:
+        rpy = _floats(t["reference_rpy"], "task.reference_rpy", where, 3)
+    elif "reference_rpy_deg" in t:
+        rpy = tuple(
+            math.radians(v)
+            for v in _floats(t["reference_rpy_deg"], "task.reference_rpy_deg", where, 3)
+        )
+    if "constrained" in t:
+        names = t["constrained"]
+        if not isinstance(names, list) or not all(isinstance(c, str) for c in names):
+            raise SpecError("task.constrained", "must be a list of coordinate names", where)
+        for c in names:
+            if c not in natural:
+                raise SpecError(
+                    "task.constrained",
+                    f"'{c}' is not a coordinate of task type '{kind}' ({', '.join(natural)})",
+                    where,
+                )
+        if len(set(names)) != len(names):
+            raise SpecError("task.constrained", "lists a coordinate twice", where)
+        m = len(names)
+        if "m" in t and t["m"] != m:
+            raise SpecError("task.m", f"m = {t['m']} but task.constrained names {m}", where)
+    elif "m" in t:
+        m = t["m"]
+        if m < 1:
+            raise SpecError("task.m", f"must be >= 1, got {m}", where)
+        if m > len(natural):
+            raise SpecError("task.m", f"m = {m} exceeds dim x = {len(natural)}", where)
+        names = list(natural[:m])
+    else:
+        raise SpecError("task.constrained", "missing (name the constrained coordinates)", where)
+    if m < 1:
+        raise SpecError("task.constrained", "must name at least one coordinate", where)
+    if m > n:
+        raise SpecError("task.m", f"m = {m} exceeds the number of joints n = {n}", where)
+    order = tuple(natural.index(c) for c in names) + tuple(
+        i for i, c in enumerate(natural) if c not in names
+    )
+    frame = t.get("frame")
+    return TaskSpec(
+        kind=kind,
+        m=m,
+        anchor=anchor,  # type: ignore[arg-type]
+        plane=plane,
+        frame=frame,
+        coordinates=tuple(natural),
+        order=order,
+        reference_rpy=rpy,  # type: ignore[arg-type]
+    )
+
+
+def _derive_options(d: dict[str, Any], n: int, where: str) -> tuple[str, int | None]:
+    """The [derive] table: which law path to emit, and the eigensolver's fixed sweep count."""
+    law = d.get("law", "auto")
+    if law not in LAW_CHOICES:
+        raise SpecError("derive.law", f"'{law}' is not one of {', '.join(LAW_CHOICES)}", where)
+    if law == "closed_form" and n != 2:
+        raise SpecError("derive.law", f"closed_form needs n = 2 joints (this spec has {n})", where)
+    if law == "auto":
+        law = "closed_form" if n == 2 else "kernels"
+    sweeps = d.get("jacobi_sweeps")
+    if sweeps is not None and not 1 <= sweeps <= 64:
+        raise SpecError("derive.jacobi_sweeps", f"must be in 1..64, got {sweeps}", where)
+    return law, sweeps
+
+
 def load_spec(spec: str | Path) -> RobotSpec:
     """Load and validate a spec (a TOML path or the name of a shipped robot)."""
     path = resolve_spec_path(spec)
@@ -266,25 +606,7 @@ def load_spec(spec: str | Path) -> RobotSpec:
         raise SpecError("joints", "lists a joint twice", where)
     n = len(joints)
 
-    t = raw["task"]
-    for key in ("type", "m"):
-        if key not in t:
-            raise SpecError(f"task.{key}", "missing", where)
-    if t["type"] not in TASK_TYPES:
-        raise SpecError("task.type", f"'{t['type']}' is not one of {', '.join(TASK_TYPES)}", where)
-    plane = t.get("plane", "xy")
-    if plane not in PLANES:
-        raise SpecError("task.plane", f"must be one of {', '.join(PLANES)}", where)
-    if "anchor" not in t:
-        raise SpecError("task.anchor", "missing (polar coordinates need an anchor)", where)
-    anchor = _floats(t["anchor"], "task.anchor", where, 3)
-    task = TaskSpec(kind=t["type"], m=t["m"], anchor=anchor, plane=plane)  # type: ignore[arg-type]
-    if task.m < 1:
-        raise SpecError("task.m", f"must be >= 1, got {task.m}", where)
-    if task.m > task.dim:
-        raise SpecError("task.m", f"m = {task.m} exceeds dim x = {task.dim}", where)
-    if task.m > n:
-        raise SpecError("task.m", f"m = {task.m} exceeds the number of joints n = {n}", where)
+    task = _task(raw["task"], n, where)
     if n != task.dim:
         what = "redundant arm" if n > task.dim else "too few joints"
         raise SpecError(
@@ -296,6 +618,11 @@ def load_spec(spec: str | Path) -> RobotSpec:
     if "damping" not in raw["dynamics"]:
         raise SpecError("dynamics.damping", "missing", where)
     damping = _damping(raw["dynamics"]["damping"], n, where)
+    gravity = _floats(
+        raw["dynamics"].get("gravity", list(DEFAULT_GRAVITY)), "dynamics.gravity", where, 3
+    )
+    gravity_comp = bool(raw["dynamics"].get("gravity_compensation", True))
+    law, sweeps = _derive_options(raw.get("derive", {}), n, where)
 
     g = raw["gains"]
     for key in ("kf", "ks", "kpi", "ksigma"):
@@ -311,6 +638,14 @@ def load_spec(spec: str | Path) -> RobotSpec:
     if ("s" in tg) == ("s_deg" in tg):
         raise SpecError("targets.s", "give exactly one of s (SI units) or s_deg (degrees)", where)
     if "s_deg" in tg:
+        linear = [c for c in task.free if c not in ANGULAR_COORDINATES]
+        if linear:
+            raise SpecError(
+                "targets.s_deg",
+                f"the free coordinates include lengths ({', '.join(linear)}); give targets.s "
+                "in SI units (m, rad) instead",
+                where,
+            )
         s_star = tuple(math.radians(v) for v in _floats(tg["s_deg"], "targets.s_deg", where))
     else:
         s_star = _floats(tg["s"], "targets.s", where)
@@ -370,6 +705,9 @@ def load_spec(spec: str | Path) -> RobotSpec:
         if sim.push_duration_s < 0 or not 0 <= sim.push_time_s <= sim.duration_s:
             raise SpecError("simulation.push_time_s", "push must lie inside the run", where)
 
+    safety = _safety(raw.get("safety", {}), urdf, tuple(joints), damping, task.m, where)
+    monitor = _monitor(raw.get("monitor", {}), env, task.m, where)
+
     return RobotSpec(
         name=name,
         path=path,
@@ -390,6 +728,12 @@ def load_spec(spec: str | Path) -> RobotSpec:
         environment=env,
         simulation=sim,
         raw=raw,
+        safety=safety,
+        monitor=monitor,
+        gravity=gravity,  # type: ignore[arg-type]
+        gravity_compensation=gravity_comp,
+        law=law,
+        jacobi_sweeps=sweeps,
     )
 
 
@@ -415,3 +759,24 @@ def check_against_urdf(spec: RobotSpec) -> None:
         if not model.existFrame(frame):
             bodies = ", ".join(f.name for f in model.frames if f.type == pin.FrameType.BODY)
             raise SpecError(key, f"no frame '{frame}' in the URDF (links: {bodies})", where)
+    frame = spec.task.frame
+    if frame is not None:
+        if not model.existFrame(frame):
+            bodies = ", ".join(f.name for f in model.frames if f.type == pin.FrameType.BODY)
+            raise SpecError(
+                "task.frame", f"no frame '{frame}' in the URDF (links: {bodies})", where
+            )
+        # the task frame must be fixed relative to the base frame: compare two configurations
+        data = model.createData()
+        fb, ft = model.getFrameId(spec.base_frame), model.getFrameId(frame)
+        rel = []
+        for k in range(2):
+            qf = pin.neutral(model)
+            for j, joint in enumerate(spec.joints):
+                qf[model.joints[model.getJointId(joint)].idx_q] = 0.3 + 0.7 * k * (j + 1)
+            pin.framesForwardKinematics(model, data, qf)
+            rel.append((data.oMf[fb].inverse() * data.oMf[ft]).homogeneous)
+        if abs(rel[0] - rel[1]).max() > 1e-12:
+            raise SpecError(
+                "task.frame", f"frame '{frame}' moves with the joints relative to base_frame", where
+            )

@@ -64,7 +64,14 @@ def test_model_settings(spec):
 
 def test_model_consistency_with_pinocchio(spec):
     errors = check_model_consistency(spec, Plant(spec))
-    assert set(errors) == {"mass_matrix", "tool_position", "tool_jacobian"}
+    assert set(errors) == {
+        "mass_matrix",
+        "gravity_torque",
+        "tool_position",
+        "tool_orientation",
+        "tool_jacobian",
+        "tool_jacobian_rotational",
+    }
     assert max(errors.values()) < 1e-9
 
 

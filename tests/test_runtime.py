@@ -40,6 +40,7 @@ def test_runtime_unit_tests_in_c(tmp_path):
 
 def test_step_integrates_sigma_and_matches_pure_law(lib, spec):
     c = CController(lib, spec.name, "robust")
+    c.unlimited()  # the random forces below drive the torque far past the spec's [safety] limits
     pure = CController(lib, spec.name, "robust")
     rng = np.random.default_rng(1)
     dt = spec.period_s

@@ -10,7 +10,36 @@
  * (phf_controller_size() bytes, or a `phf_controller` variable) and a work buffer of
  * phf_work_size(model) bytes, aligned for double, that outlives the controller.
  *
- * Timing: phf_step() takes the same path on every call that returns PHF_OK.
+ * Timing: phf_step() takes the same path on every call that returns PHF_OK or a positive
+ * PHF_LIMIT_* combination (the limits are applied with comparisons, not with extra work).
+ *
+ * Safety: phf_step() never writes a non-finite torque. Every call checks its inputs and the
+ * robot's conditioning against the limits of the model (the spec's [safety] table, phf_limits)
+ * and returns one status code:
+ *   PHF_OK (0)               the law's torque, within every limit;
+ *   > 0, PHF_LIMIT_* flags   the law's torque with a limit applied (OR-ed flags):
+ *       PHF_LIMIT_TAU        clamped to |tau_i| <= tau_max[i];
+ *       PHF_LIMIT_RATE       rate-limited to |tau_i - tau_prev_i| <= tau_rate_max[i] dt;
+ *       PHF_LIMIT_SIGMA      the integral state hit its anti-windup box |sigma_i| <= sigma_max[i];
+ *       (anti-windup: sigma is not integrated on a step whose torque was clamped or rate-limited);
+ *   < 0, a fault             the SAFE TORQUE was written instead of the law's:
+ *       PHF_ERR_NONFINITE    a non-finite q, qdot or f, or dt not finite and > 0;
+ *       PHF_ERR_FORCE_RANGE  |f_i| > force_range[i] (beyond the sensor's range);
+ *       PHF_ERR_SINGULAR     cond_2(J(q)) > cond_J_max (J near singular), or J not finite;
+ *       PHF_ERR_EVAL         the generated law failed or returned a non-finite value;
+ *       PHF_ERR_ARG          a null pointer (tau = 0 when tau and c are valid).
+ * The safe torque is damping injection only, tau_i = -D_i qdot_i with D = limits.damping
+ * (diagonal, >= 0; the spec's [safety] safe_damping, default diag(B)), 0 for a joint whose qdot_i
+ * is not finite, clamped to |tau_i| <= tau_max[i]. Each joint's torque opposes its own velocity,
+ * so the safe torque only removes energy (the loop stays passive). It is not rate-limited: a
+ * fault drops the torque at once. After a fault sigma is kept as it was (not integrated), the
+ * force-rate estimator restarts (fdot = 0, no previous sample; Broyden's S and the gradient's
+ * eta are kept) and the rate limit of the next
+ * step starts from the safe torque. After phf_init() and phf_reset() the previous torque is 0.
+ *
+ * Passivity monitor: phf_energy() evaluates the generated closed-loop energy Jcl (eq 38, online
+ * form: see <robot>_energy in derive/monitor.py and phf_monitor below) and phf_monitor_update()
+ * flags a step whose increase of Jcl exceeds the discrete-time bound.
  *
  * Units: SI. Vectors: q, qdot, tau have n entries; f, fdot, sigma have m entries; params has
  * model->n_params entries laid out as [kf, ks, kpi, ksigma, f*(m), s*(n - m)].
@@ -35,6 +64,62 @@ typedef long long int phf_int;
 /** Signature of a function emitted by CasADi (arg/res pointer arrays, integer and real work). */
 typedef int (*phf_casadi_fn)(const double **arg, double **res, phf_int *iw, double *w, int mem);
 
+/**
+ * Safety limits applied inside phf_step() (see "Safety" above). The generated model carries the
+ * spec's [safety] values; phf_set_limits() replaces them. +INFINITY disables a limit (not D).
+ */
+typedef struct {
+    double cond_J_max;              /**< bound on the 2-norm condition number of J (> 1) */
+    double force_range[PHF_MAX_M];  /**< |f_i| <= force_range[i], N (> 0): the sensor's range */
+    double sigma_max[PHF_MAX_M];    /**< anti-windup box |sigma_i| <= sigma_max[i], N (> 0) */
+    double tau_max[PHF_MAX_N];      /**< |tau_i| <= tau_max[i], N m (> 0) */
+    double tau_rate_max[PHF_MAX_N]; /**< |tau_i - tau_prev_i| <= tau_rate_max[i] dt, N m/s (> 0) */
+    double damping[PHF_MAX_N];      /**< D of the safe torque -D qdot, N m s/rad (finite, >= 0) */
+} phf_limits;
+
+/** Defaults of the passivity monitor (the spec's [monitor] table). */
+typedef struct {
+    double k_hat[PHF_MAX_M]; /**< environment stiffness estimate in the online Jcl, N/m (> 0) */
+    double d_hat[PHF_MAX_M]; /**< calibration-offset estimate in the online Jcl, N */
+    double tol_abs;          /**< absolute tolerance of the per-step increase bound, J (>= 0) */
+    double tol_rel;          /**< tolerance relative to |Jcl| of the previous step (>= 0) */
+} phf_monitor_config;
+
+/*
+ * Force-rate estimator types (Appendix C; the functions are declared in "Force-rate
+ * estimators" below). They come first because phf_model and phf_controller embed them.
+ */
+/** Which estimator. */
+typedef enum {
+    PHF_EST_SECANT = 0,   /**< eq 46: (f - f_prev) / dt through a first-order low-pass */
+    PHF_EST_BROYDEN = 1,  /**< eq 47: rank-one stiffness update, fdot = S rdot */
+    PHF_EST_GRADIENT = 2  /**< eq 48: normalised gradient descent on a cubic model */
+} phf_estimator_kind;
+
+/** Estimator settings (all used kinds' fields must be valid; see phf_estimator_init). */
+typedef struct {
+    phf_estimator_kind kind;
+    int m;                          /**< constrained directions (1..PHF_MAX_M) */
+    double cutoff_hz;               /**< secant: low-pass cutoff, Hz (> 0) */
+    double gamma;                   /**< Broyden: gain, 0 < gamma <= 1 */
+    double dr_reg;                  /**< Broyden: denominator dr'dr + dr_reg^2, m (> 0) */
+    double stiffness0[PHF_MAX_M];   /**< Broyden: initial diagonal of S, N/m */
+    double k_eta;                   /**< gradient: normalised step, 0 < k_eta < 2 for stability */
+    double w_reg;                   /**< gradient: denominator |W|^2 + w_reg^2, m (> 0) */
+    double eta0[3 * PHF_MAX_M];     /**< gradient: initial cubic coefficients per direction */
+} phf_estimator_config;
+
+/** Estimator state. Treat as opaque. */
+typedef struct {
+    phf_estimator_config config;
+    double f_prev[PHF_MAX_M];
+    double r_prev[PHF_MAX_M];
+    double fdot[PHF_MAX_M];           /**< the last estimate */
+    double S[PHF_MAX_M * PHF_MAX_M];  /**< Broyden: stiffness estimate (row-major m x m) */
+    double eta[3 * PHF_MAX_M];        /**< gradient: cubic coefficients, 3 per direction */
+    double have_prev;                 /**< 0 before the first update, 1 after */
+} phf_estimator;
+
 /** A generated robot: sizes, compiled laws and defaults. Filled by generated code; read-only. */
 typedef struct {
     const char *name;          /**< robot name (the prefix of every generated symbol) */
@@ -47,22 +132,46 @@ typedef struct {
     phf_casadi_fn law_standard;
     /** terms(q, qdot) -> (x, J, M, T, pi, C_skew, C_sym): the model, for checks. */
     phf_casadi_fn terms;
-    size_t sz_arg, sz_res, sz_iw, sz_w; /**< work sizes: maxima over the three functions */
+    size_t sz_arg, sz_res, sz_iw, sz_w; /**< work sizes: maxima over all five functions */
     const double *default_params; /**< the spec's gains and targets */
     double period_s;           /**< the spec's servo period */
     double fdot_cutoff_hz;     /**< the spec's low-pass cutoff of the secant force-rate estimate */
+    /**
+     * jacobian(q) -> (J (n*n, column-major), x (n)): the task Jacobian, for the conditioning
+     * check, and the task coordinates x = [r; s] (the estimators' r = x[:m], rdot = (J qdot)[:m]).
+     */
+    phf_casadi_fn jacobian;
+    /** energy(q, qdot, f, sigma, params, k_hat, d_hat) -> (Jcl, parts (3), y (n)): monitor. */
+    phf_casadi_fn energy;
+    const phf_limits *limits;          /**< the spec's [safety] limits */
+    const phf_monitor_config *monitor; /**< the spec's [monitor] defaults */
+    /**
+     * The spec's force-rate estimator ([servo] fdot_estimator and its parameters; m = this m).
+     * NULL: the secant with fdot_cutoff_hz (phf_init fills the other fields with defaults).
+     */
+    const phf_estimator_config *estimator;
 } phf_model;
 
 /** Which law phf_step() runs. */
 typedef enum { PHF_ROBUST = 0, PHF_STANDARD = 1 } phf_mode;
 
-/** Status codes. Every function returns one; PHF_OK is 0, errors are negative. */
+/**
+ * Status codes. Every function returns one; PHF_OK is 0, errors (faults) are negative. Positive
+ * values are flags, OR-ed: phf_step()'s PHF_LIMIT_* (the law's torque with a limit applied) and
+ * phf_monitor_update()'s PHF_MONITOR_FLAG. See "Safety" above for phf_step()'s safe torque.
+ */
 typedef enum {
     PHF_OK = 0,
-    PHF_ERR_ARG = -1,       /**< a null pointer, a bad size or an unknown mode */
-    PHF_ERR_WORK = -2,      /**< the work buffer is too small or misaligned */
-    PHF_ERR_NONFINITE = -3, /**< a non-finite input (tau is set to 0, state is kept) */
-    PHF_ERR_EVAL = -4       /**< the generated function reported an error */
+    PHF_LIMIT_TAU = 1,        /**< step: torque clamped to tau_max */
+    PHF_LIMIT_RATE = 2,       /**< step: torque rate-limited to tau_rate_max */
+    PHF_LIMIT_SIGMA = 4,      /**< step: sigma clamped to its anti-windup box sigma_max */
+    PHF_MONITOR_FLAG = 8,     /**< monitor: Jcl rose by more than the discrete-time bound */
+    PHF_ERR_ARG = -1,         /**< a null pointer, a bad size, a bad limit or an unknown mode */
+    PHF_ERR_WORK = -2,        /**< the work buffer is too small or misaligned */
+    PHF_ERR_NONFINITE = -3,   /**< a non-finite input (step: safe torque, sigma kept) */
+    PHF_ERR_EVAL = -4,        /**< the generated function failed or gave a non-finite value */
+    PHF_ERR_FORCE_RANGE = -5, /**< step: |f_i| > force_range[i] (safe torque, sigma kept) */
+    PHF_ERR_SINGULAR = -6     /**< step: cond_2(J) > cond_J_max or J not finite (safe torque) */
 } phf_status;
 
 /** Controller state. Treat as opaque; the layout may change between versions. */
@@ -71,10 +180,11 @@ typedef struct {
     phf_mode mode;
     double params[PHF_MAX_PARAMS];
     double sigma[PHF_MAX_M];     /**< integral force state (eq 34) */
-    double f_prev[PHF_MAX_M];    /**< force at the previous step (secant estimator) */
-    double fdot[PHF_MAX_M];      /**< low-pass filtered force-rate estimate (eq 46) */
-    double have_prev;            /**< 0 before the first step, 1 after */
-    double cutoff_hz;            /**< low-pass cutoff of the force-rate estimate */
+    phf_estimator est;           /**< the force-rate estimator (Appendix C, eqs 46-48) */
+    phf_limits limits;           /**< the limits phf_step() applies */
+    double tau_prev[PHF_MAX_N];  /**< torque written by the previous step (rate limit) */
+    double sigma_sample[PHF_MAX_M]; /**< sigma at the last step's sample (before integration) */
+    double cond_J;               /**< cond_2(J) at the last step's q (0 before the first) */
     const double **arg;          /**< work: CasADi argument pointers */
     double **res;                /**< work: CasADi result pointers */
     phf_int *iw;                 /**< work: CasADi integer work */
@@ -97,16 +207,43 @@ int phf_init(phf_controller *c, const phf_model *model, phf_mode mode, void *wor
 /** Replace the parameter vector (model->n_params entries); rejects non-finite entries. */
 int phf_set_params(phf_controller *c, const double *params);
 
-/** Set the low-pass cutoff (Hz, > 0) of the secant force-rate estimate. */
+/**
+ * Set the low-pass cutoff (Hz, > 0) of the secant force-rate estimate (the estimator's
+ * cutoff_hz; its state is kept).
+ */
 int phf_set_fdot_cutoff(phf_controller *c, double cutoff_hz);
 
-/** Reset sigma and the estimator state. */
+/**
+ * Replace the force-rate estimator (any kind; cfg->m must equal the model's m). Validated as
+ * phf_estimator_init does (PHF_ERR_ARG, and then nothing changes); the estimator restarts from
+ * cfg's initial state (S = diag(stiffness0), eta = eta0, no previous sample).
+ */
+int phf_set_estimator(phf_controller *c, const phf_estimator_config *cfg);
+
+/** The controller's estimator (config, S, eta, the last estimate); NULL for a null controller. */
+const phf_estimator *phf_get_estimator(const phf_controller *c);
+
+/**
+ * Replace the limits phf_step() applies (validated: see phf_limits; PHF_ERR_ARG when one is out
+ * of range or NaN, and then nothing changes).
+ */
+int phf_set_limits(phf_controller *c, const phf_limits *limits);
+
+/** The limits phf_step() applies (NULL for a null controller). */
+const phf_limits *phf_get_limits(const phf_controller *c);
+
+/** Reset sigma, the estimator (to its configuration's initial state) and the previous torque. */
 int phf_reset(phf_controller *c);
 
 /**
- * One servo step: estimate fdot with the low-pass filtered secant of Appendix C (eq 46), evaluate
- * the law at the current sigma, write the joint torque to `tau` (n), then integrate sigma over
- * `dt` (forward Euler, sigma += dt * sigma_dot; robust mode only).
+ * One servo step: check the inputs and cond_2(J(q)) against the limits, estimate fdot with the
+ * controller's estimator (Appendix C: the low-pass filtered secant of eq 46 by default, or
+ * Broyden, eq 47, or gradient descent, eq 48, fed r = x(q)[:m] and rdot = (J(q) qdot)[:m] from
+ * the model's jacobian function), evaluate the law at the current sigma, apply the
+ * torque and torque-rate limits, write the joint torque to `tau` (n), then integrate sigma over
+ * `dt` (forward Euler, sigma += dt * sigma_dot, robust mode only; skipped when the torque was
+ * limited) and clamp it to its anti-windup box. Returns PHF_OK, PHF_LIMIT_* flags or a fault with
+ * the safe torque (see "Safety" above); `tau` is always finite.
  */
 int phf_step(phf_controller *c, const double *q, const double *qdot, const double *f, double dt,
              double *tau);
@@ -131,6 +268,76 @@ const double *phf_sigma(const phf_controller *c);
 
 /** The current force-rate estimate (m entries). */
 const double *phf_fdot(const phf_controller *c);
+
+/** cond_2(J) at the last phf_step()'s q (0 before the first step; +INFINITY when singular). */
+double phf_cond_J(const phf_controller *c);
+
+/**
+ * Closed-loop energy, online form (eq 38): Jcl = 1/2 z.z + U + 1/(2 ksigma) |sigma - d_hat|^2,
+ * with U = sum_i K/(2 k_hat_i) (f_i - f*_i)^2 + 1/2 ks |s - s*|^2 (exact for a linear environment
+ * f = k (r - L0) with k_hat = k), z = pi + kpi dU/dx' (eq 27). parts (3, may be NULL) = the three
+ * terms; y (n, may be NULL) = J^-1 T z, the passive output (a torque perturbation dtau adds
+ * y'dtau to dJcl/dt). Pure: uses the controller's parameters and work buffer only.
+ */
+int phf_energy(phf_controller *c, const double *q, const double *qdot, const double *f,
+               const double *sigma, const double *k_hat, const double *d_hat, double *jcl,
+               double *parts, double *y);
+
+/**
+ * Runtime passivity monitor. Call phf_monitor_update() once per period right after phf_step(),
+ * with the same q, qdot, f and the tau that phf_step() wrote; it evaluates Jcl at that sample
+ * (with the sigma the step used) and compares its increase since the previous update with the
+ * discrete-time bound
+ *     bound = tol_abs + tol_rel |Jcl_prev| + dt max(|y_prev|, |y|) |tau - tau_prev|
+ * (2-norms). The last term bounds, to first order, the energy a zero-order hold injects: over a
+ * period the held torque differs from the continuous-time law by up to |tau - tau_prev|, and a
+ * torque perturbation enters dJcl/dt through y (continuous time, dJcl/dt <= 0, eq 39). It is not
+ * a proof: the force-rate estimate (Assumption 2), k_hat, d_hat and a nonlinear environment are
+ * covered by the tolerances only, and an external push does raise Jcl (and is flagged).
+ */
+typedef struct {
+    phf_monitor_config config; /**< k_hat, d_hat, tolerances (from the model; may be edited) */
+    double jcl;                /**< Jcl at the last update */
+    double parts[3];           /**< its terms: 1/2 z.z, U, 1/(2 ksigma) |sigma - d_hat|^2 */
+    double increase;           /**< Jcl - Jcl_prev at the last update (0 on the first) */
+    double bound;              /**< the bound it was compared with */
+    double worst_excess;       /**< largest increase - bound over the flagged updates */
+    unsigned long updates;     /**< updates since init */
+    unsigned long flagged;     /**< updates that returned PHF_MONITOR_FLAG */
+    double y[PHF_MAX_N];       /**< passive output J^-1 T z at the last update */
+    double tau_prev[PHF_MAX_N]; /**< tau at the last update */
+    double have_prev;          /**< 0 before the first update, 1 after */
+} phf_monitor;
+
+/** Initialise a monitor with the model's [monitor] defaults. */
+int phf_monitor_init(phf_monitor *mon, const phf_model *model);
+
+/**
+ * One monitor update (see phf_monitor): PHF_OK, PHF_MONITOR_FLAG when Jcl rose by more than the
+ * bound, or an error (non-finite input or energy: the monitor restarts at the next update).
+ */
+int phf_monitor_update(phf_monitor *mon, phf_controller *c, const double *q, const double *qdot,
+                       const double *f, const double *tau, double dt);
+
+/* ---------------------------------------------------------------------------------------------
+ * Force-rate estimators (Appendix C). Each estimates fdot (m entries) from the measured force f
+ * and the constrained task coordinates r and their rate rdot (from the model, x(q) and J qdot).
+ * Allocation-free; the kind is fixed at init, so every update takes the same path.
+ * ------------------------------------------------------------------------------------------- */
+
+/** Initialise from cfg; PHF_ERR_ARG when a field is outside its documented range. */
+int phf_estimator_init(phf_estimator *e, const phf_estimator_config *cfg);
+
+/** Back to the initial state of its configuration. */
+int phf_estimator_reset(phf_estimator *e);
+
+/**
+ * One update with the current f, r, rdot (m each) and the time since the previous update; writes
+ * the estimate to fdot. The first update only stores f and r (estimate 0, or S rdot for Broyden).
+ * Non-finite input: PHF_ERR_NONFINITE, fdot = the previous estimate, state unchanged.
+ */
+int phf_estimator_update(phf_estimator *e, const double *f, const double *r, const double *rdot,
+                         double dt, double *fdot);
 
 #ifdef __cplusplus
 }

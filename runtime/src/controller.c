@@ -1,6 +1,6 @@
 /*
- * phforce runtime: the controller object (sigma, force-rate estimator) around a generated model.
- * C99, no allocation, no I/O.
+ * phforce runtime: the controller object (sigma, force-rate estimator) around a generated model,
+ * with the safety limits of phf_step() (see phforce.h, "Safety"). C99, no allocation, no I/O.
  */
 #include "phforce.h"
 
@@ -9,6 +9,9 @@
 #include <string.h>
 
 #define PHF_PI 3.14159265358979323846
+
+/** Cyclic Jacobi sweeps for the eigenvalues of J'J when n > 2 (converged long before 10). */
+#define PHF_JACOBI_SWEEPS 10
 
 size_t phf_controller_size(void) { return sizeof(phf_controller); }
 
@@ -25,17 +28,108 @@ static int all_finite(const double *v, int len) {
     return ok;
 }
 
+static double clamp(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
+
+/* a limit must be > 0 (+INFINITY allowed); !(x > 0) also rejects NaN */
+static int limit_ok(double v) { return v > 0.0; }
+
+static int check_limits(const phf_limits *l, int n, int m) {
+    int i;
+    if (l == NULL || !(l->cond_J_max > 1.0)) return 0;
+    for (i = 0; i < m; ++i)
+        if (!limit_ok(l->force_range[i]) || !limit_ok(l->sigma_max[i])) return 0;
+    for (i = 0; i < n; ++i)
+        if (!limit_ok(l->tau_max[i]) || !limit_ok(l->tau_rate_max[i]) ||
+            !(l->damping[i] >= 0.0) || !isfinite(l->damping[i]))
+            return 0;
+    return 1;
+}
+
+/*
+ * 2-norm condition number of the n x n column-major J: sqrt(lmax / lmin) of G = J'J. n = 2 in
+ * closed form; n > 2 by cyclic Jacobi rotations with a fixed sweep count. +INFINITY when singular.
+ */
+static double cond2(const double *J, int n) {
+    double g[PHF_MAX_N * PHF_MAX_N];
+    double lmin, lmax;
+    int i, j, k, p, q, sweep;
+    for (i = 0; i < n; ++i)
+        for (j = 0; j < n; ++j) {
+            double acc = 0.0;
+            for (k = 0; k < n; ++k) acc += J[k + i * n] * J[k + j * n];
+            g[i + j * n] = acc;
+        }
+    if (n == 1) return g[0] > 0.0 ? 1.0 : INFINITY;
+    if (n == 2) {
+        double mean = 0.5 * (g[0] + g[3]), half = 0.5 * (g[0] - g[3]);
+        double rad = sqrt(half * half + g[1] * g[1]);
+        lmax = mean + rad;
+        lmin = (g[0] * g[3] - g[1] * g[2]) / lmax; /* det / lmax: no cancellation */
+    } else {
+        for (sweep = 0; sweep < PHF_JACOBI_SWEEPS; ++sweep)
+            for (p = 0; p < n - 1; ++p)
+                for (q = p + 1; q < n; ++q) {
+                    double gpq = g[p + q * n], theta, t, cs, sn;
+                    if (gpq == 0.0) continue;
+                    theta = (g[q + q * n] - g[p + p * n]) / (2.0 * gpq);
+                    t = (theta >= 0.0 ? 1.0 : -1.0) / (fabs(theta) + sqrt(theta * theta + 1.0));
+                    cs = 1.0 / sqrt(t * t + 1.0);
+                    sn = t * cs;
+                    for (k = 0; k < n; ++k) { /* G <- G R (columns p, q) */
+                        double a = g[k + p * n], b = g[k + q * n];
+                        g[k + p * n] = cs * a - sn * b;
+                        g[k + q * n] = sn * a + cs * b;
+                    }
+                    for (k = 0; k < n; ++k) { /* G <- R' G (rows p, q) */
+                        double a = g[p + k * n], b = g[q + k * n];
+                        g[p + k * n] = cs * a - sn * b;
+                        g[q + k * n] = sn * a + cs * b;
+                    }
+                }
+        lmin = lmax = g[0];
+        for (i = 1; i < n; ++i) {
+            double l = g[i + i * n];
+            lmin = l < lmin ? l : lmin;
+            lmax = l > lmax ? l : lmax;
+        }
+    }
+    if (!(lmin > 0.0) || !isfinite(lmax)) return INFINITY;
+    return sqrt(lmax / lmin);
+}
+
+/* the model's estimator config, or the secant with fdot_cutoff_hz and defaults (NULL) */
+static void model_estimator(const phf_model *model, phf_estimator_config *cfg) {
+    int i;
+    if (model->estimator != NULL) {
+        *cfg = *model->estimator;
+        return;
+    }
+    memset(cfg, 0, sizeof(*cfg));
+    cfg->kind = PHF_EST_SECANT;
+    cfg->cutoff_hz = model->fdot_cutoff_hz;
+    cfg->gamma = 0.2;
+    cfg->dr_reg = 1e-3;
+    cfg->k_eta = 0.05;
+    cfg->w_reg = 1e-3;
+    for (i = 0; i < PHF_MAX_M; ++i) cfg->stiffness0[i] = 0.0;
+}
+
 int phf_init(phf_controller *c, const phf_model *model, phf_mode mode, void *work,
              size_t work_bytes) {
     unsigned char *bytes = (unsigned char *)work;
+    phf_estimator_config cfg;
     if (c == NULL || model == NULL || work == NULL) return PHF_ERR_ARG;
     if (model->n < 1 || model->n > PHF_MAX_N || model->m < 1 || model->m > PHF_MAX_M ||
         model->m > model->n || model->n_params > PHF_MAX_PARAMS || model->law == NULL ||
-        model->law_standard == NULL || model->terms == NULL)
+        model->law_standard == NULL || model->terms == NULL || model->jacobian == NULL ||
+        model->energy == NULL || model->monitor == NULL ||
+        !check_limits(model->limits, model->n, model->m))
         return PHF_ERR_ARG;
     if (mode != PHF_ROBUST && mode != PHF_STANDARD) return PHF_ERR_ARG;
     if (work_bytes < phf_work_size(model) || ((uintptr_t)work % sizeof(double)) != 0)
         return PHF_ERR_WORK;
+    model_estimator(model, &cfg);
+    if (cfg.m != model->m) return PHF_ERR_ARG;
     memset(c, 0, sizeof(*c));
     c->model = model;
     c->mode = mode;
@@ -48,8 +142,20 @@ int phf_init(phf_controller *c, const phf_model *model, phf_mode mode, void *wor
     bytes += model->sz_arg * sizeof(const double *);
     c->res = (double **)(void *)bytes;
     memcpy(c->params, model->default_params, (size_t)model->n_params * sizeof(double));
-    c->cutoff_hz = model->fdot_cutoff_hz;
+    c->limits = *model->limits;
+    if (phf_estimator_init(&c->est, &cfg) != PHF_OK) return PHF_ERR_ARG;
     return phf_reset(c);
+}
+
+int phf_set_limits(phf_controller *c, const phf_limits *limits) {
+    if (c == NULL || c->model == NULL || !check_limits(limits, c->model->n, c->model->m))
+        return PHF_ERR_ARG;
+    c->limits = *limits;
+    return PHF_OK;
+}
+
+const phf_limits *phf_get_limits(const phf_controller *c) {
+    return c == NULL ? NULL : &c->limits;
 }
 
 int phf_set_params(phf_controller *c, const double *params) {
@@ -62,17 +168,30 @@ int phf_set_params(phf_controller *c, const double *params) {
 int phf_set_fdot_cutoff(phf_controller *c, double cutoff_hz) {
     if (c == NULL || c->model == NULL) return PHF_ERR_ARG;
     if (!(cutoff_hz > 0.0) || !isfinite(cutoff_hz)) return PHF_ERR_ARG;
-    c->cutoff_hz = cutoff_hz;
+    c->est.config.cutoff_hz = cutoff_hz;
     return PHF_OK;
+}
+
+int phf_set_estimator(phf_controller *c, const phf_estimator_config *cfg) {
+    phf_estimator e;
+    if (c == NULL || c->model == NULL || cfg == NULL || cfg->m != c->model->m)
+        return PHF_ERR_ARG;
+    if (phf_estimator_init(&e, cfg) != PHF_OK) return PHF_ERR_ARG;
+    c->est = e;
+    return PHF_OK;
+}
+
+const phf_estimator *phf_get_estimator(const phf_controller *c) {
+    return c == NULL ? NULL : &c->est;
 }
 
 int phf_reset(phf_controller *c) {
     if (c == NULL || c->model == NULL) return PHF_ERR_ARG;
     memset(c->sigma, 0, sizeof(c->sigma));
-    memset(c->f_prev, 0, sizeof(c->f_prev));
-    memset(c->fdot, 0, sizeof(c->fdot));
-    c->have_prev = 0.0;
-    return PHF_OK;
+    memset(c->tau_prev, 0, sizeof(c->tau_prev));
+    memset(c->sigma_sample, 0, sizeof(c->sigma_sample));
+    c->cond_J = 0.0;
+    return phf_estimator_reset(&c->est) == PHF_OK ? PHF_OK : PHF_ERR_ARG;
 }
 
 static int eval_law(phf_controller *c, const double *q, const double *qdot, const double *f,
@@ -98,41 +217,99 @@ static int eval_standard(phf_controller *c, const double *q, const double *qdot,
     return c->model->law_standard(c->arg, c->res, c->iw, c->w, 0) == 0 ? PHF_OK : PHF_ERR_EVAL;
 }
 
+/*
+ * The safe torque of a fault (phforce.h, "Safety"): tau_i = -D_i qdot_i (0 where qdot_i is not
+ * finite), clamped to tau_max; becomes the previous torque; sigma kept; the estimator restarts.
+ */
+static int fault(phf_controller *c, const double *qdot, double *tau, int status) {
+    int i;
+    for (i = 0; i < c->model->n; ++i) {
+        double v = 0.0;
+        if (qdot != NULL && isfinite(qdot[i])) v = -c->limits.damping[i] * qdot[i];
+        v = clamp(v, -c->limits.tau_max[i], c->limits.tau_max[i]);
+        tau[i] = isfinite(v) ? v : 0.0;
+        c->tau_prev[i] = tau[i];
+    }
+    /* the estimator restarts its sample (S and eta, what it has learnt, are kept) */
+    memset(c->est.fdot, 0, sizeof(c->est.fdot));
+    c->est.have_prev = 0.0;
+    return status;
+}
+
+static int eval_jacobian(phf_controller *c, const double *q, double *J, double *x) {
+    c->arg[0] = q;
+    c->res[0] = J;
+    c->res[1] = x;
+    return c->model->jacobian(c->arg, c->res, c->iw, c->w, 0) == 0 ? PHF_OK : PHF_ERR_EVAL;
+}
+
 int phf_step(phf_controller *c, const double *q, const double *qdot, const double *f, double dt,
              double *tau) {
-    int n, m, i, status;
+    int n, m, i, flags = PHF_OK, limited;
     double sigma_dot[PHF_MAX_M];
-    double alpha, tau_lp;
-    if (c == NULL || c->model == NULL || q == NULL || qdot == NULL || f == NULL || tau == NULL)
-        return PHF_ERR_ARG;
+    double J[PHF_MAX_N * PHF_MAX_N];
+    double x[PHF_MAX_N], rdot[PHF_MAX_M], fdot[PHF_MAX_M];
+    double cond;
+    if (c == NULL || c->model == NULL || tau == NULL) return PHF_ERR_ARG;
     n = c->model->n;
     m = c->model->m;
+    if (q == NULL || qdot == NULL || f == NULL) {
+        for (i = 0; i < n; ++i) tau[i] = 0.0;
+        return PHF_ERR_ARG;
+    }
     if (!all_finite(q, n) || !all_finite(qdot, n) || !all_finite(f, m) || !isfinite(dt) ||
-        !(dt > 0.0)) {
-        for (i = 0; i < n; ++i) tau[i] = 0.0;
-        return PHF_ERR_NONFINITE;
+        !(dt > 0.0))
+        return fault(c, qdot, tau, PHF_ERR_NONFINITE);
+    for (i = 0; i < m; ++i)
+        if (!(fabs(f[i]) <= c->limits.force_range[i]))
+            return fault(c, qdot, tau, PHF_ERR_FORCE_RANGE);
+    if (eval_jacobian(c, q, J, x) != PHF_OK || !all_finite(J, n * n)) {
+        c->cond_J = INFINITY;
+        return fault(c, qdot, tau, PHF_ERR_SINGULAR);
     }
-    /* secant force rate (eq 46), first-order low-pass: fdot += alpha (raw - fdot) */
-    tau_lp = 1.0 / (2.0 * PHF_PI * c->cutoff_hz);
-    alpha = dt / (dt + tau_lp);
+    cond = cond2(J, n);
+    c->cond_J = cond;
+    if (!(cond <= c->limits.cond_J_max)) return fault(c, qdot, tau, PHF_ERR_SINGULAR);
+
+    /* force rate (Appendix C): r = x[:m], rdot = (J qdot)[:m] (J column-major) */
     for (i = 0; i < m; ++i) {
-        double raw = c->have_prev * (f[i] - c->f_prev[i]) / dt;
-        c->fdot[i] += alpha * (raw - c->fdot[i]);
-        c->f_prev[i] = f[i];
+        double acc = 0.0;
+        int j;
+        for (j = 0; j < n; ++j) acc += J[i + j * n] * qdot[j];
+        rdot[i] = acc;
     }
-    c->have_prev = 1.0;
+    if (phf_estimator_update(&c->est, f, x, rdot, dt, fdot) != PHF_OK)
+        return fault(c, qdot, tau, PHF_ERR_EVAL);
     if (c->mode == PHF_STANDARD) {
-        status = eval_standard(c, q, qdot, f, tau);
+        if (eval_standard(c, q, qdot, f, tau) != PHF_OK || !all_finite(tau, n))
+            return fault(c, qdot, tau, PHF_ERR_EVAL);
         for (i = 0; i < m; ++i) sigma_dot[i] = 0.0;
-    } else {
-        status = eval_law(c, q, qdot, f, c->fdot, c->sigma, tau, sigma_dot);
+    } else if (eval_law(c, q, qdot, f, fdot, c->sigma, tau, sigma_dot) != PHF_OK ||
+               !all_finite(tau, n) || !all_finite(sigma_dot, m)) {
+        return fault(c, qdot, tau, PHF_ERR_EVAL);
     }
-    if (status != PHF_OK || !all_finite(tau, n) || !all_finite(sigma_dot, m)) {
-        for (i = 0; i < n; ++i) tau[i] = 0.0;
-        return PHF_ERR_EVAL;
+
+    /* torque limit, then torque-rate limit relative to the previous output */
+    for (i = 0; i < n; ++i) {
+        double lim = c->limits.tau_max[i], step = c->limits.tau_rate_max[i] * dt, v = tau[i];
+        double lo = c->tau_prev[i] - step, hi = c->tau_prev[i] + step;
+        if (v > lim || v < -lim) flags |= PHF_LIMIT_TAU;
+        v = clamp(v, -lim, lim);
+        if (v > hi || v < lo) flags |= PHF_LIMIT_RATE;
+        v = clamp(v, lo, hi);
+        tau[i] = v;
+        c->tau_prev[i] = v;
     }
-    for (i = 0; i < m; ++i) c->sigma[i] += dt * sigma_dot[i];
-    return PHF_OK;
+    /* sigma: conditional integration (not while the torque is limited), then the box */
+    limited = flags != PHF_OK;
+    for (i = 0; i < m; ++i) {
+        double s = c->sigma[i], lim = c->limits.sigma_max[i];
+        c->sigma_sample[i] = s;
+        if (!limited) s += dt * sigma_dot[i];
+        if (s > lim || s < -lim) flags |= PHF_LIMIT_SIGMA;
+        c->sigma[i] = clamp(s, -lim, lim);
+    }
+    return flags;
 }
 
 int phf_law(phf_controller *c, const double *q, const double *qdot, const double *f,
@@ -167,4 +344,6 @@ int phf_terms(phf_controller *c, const double *q, const double *qdot, double *x,
 
 const double *phf_sigma(const phf_controller *c) { return c == NULL ? NULL : c->sigma; }
 
-const double *phf_fdot(const phf_controller *c) { return c == NULL ? NULL : c->fdot; }
+const double *phf_fdot(const phf_controller *c) { return c == NULL ? NULL : c->est.fdot; }
+
+double phf_cond_J(const phf_controller *c) { return c == NULL ? 0.0 : c->cond_J; }

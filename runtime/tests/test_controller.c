@@ -1,8 +1,9 @@
 /*
  * Unit tests of the runtime on its own, with a hand-written fake model (no generated code):
  * argument checks, work-buffer layout, the secant estimator's low-pass filter, sigma integration,
- * non-finite inputs and the pure law entry points. Prints "N passed, N failed" and exits non-zero
- * on any failure.
+ * non-finite inputs and the pure law entry points; the safety limits of phf_step (safe torque,
+ * force range, conditioning, torque and rate limits, anti-windup) and the passivity monitor.
+ * Prints "N passed, N failed" and exits non-zero on any failure.
  */
 #include "phforce.h"
 
@@ -53,9 +54,82 @@ static int fake_terms(const double **arg, double **res, phf_int *iw, double *w, 
     return 0;
 }
 
+/* fake Jacobian: diag(1, 1 + q1), singular at q1 = -1; fake task coordinates x = q */
+static int fake_jacobian(const double **arg, double **res, phf_int *iw, double *w, int mem) {
+    (void)iw;
+    (void)w;
+    (void)mem;
+    res[0][0] = 1.0;
+    res[0][1] = 0.0;
+    res[0][2] = 0.0;
+    res[0][3] = 1.0 + arg[0][1];
+    if (res[1] != NULL) {
+        res[1][0] = arg[0][0];
+        res[1][1] = arg[0][1];
+    }
+    return 0;
+}
+
+/* fake energy: Jcl = 1/2 |qdot|^2 + 1/2 (sigma - d_hat)^2 / k_hat; y = qdot */
+static int fake_energy(const double **arg, double **res, phf_int *iw, double *w, int mem) {
+    double ds = arg[3][0] - arg[6][0];
+    (void)iw;
+    (void)w;
+    (void)mem;
+    res[0][0] = 0.5 * (arg[1][0] * arg[1][0] + arg[1][1] * arg[1][1]) + 0.5 * ds * ds / arg[5][0];
+    if (res[1] != NULL) {
+        res[1][0] = 0.5 * (arg[1][0] * arg[1][0] + arg[1][1] * arg[1][1]);
+        res[1][1] = 0.0;
+        res[1][2] = 0.5 * ds * ds / arg[5][0];
+    }
+    if (res[2] != NULL) {
+        res[2][0] = arg[1][0];
+        res[2][1] = arg[1][1];
+    }
+    return 0;
+}
+
 static const double fake_params[6] = {1.0, 3.0, 0.0, 0.0, 0.0, 0.0};
-static const phf_model fake = {"fake", 2, 1, 6, fake_law, fake_standard, fake_terms,
-                               6, 2, 3, 4, fake_params, 0.004, 10.0};
+static const phf_limits fake_limits = {100.0,        {50.0},       {1000.0},
+                                       {100.0, 100.0}, {1e5, 1e5}, {0.5, 0.25}};
+static const phf_monitor_config fake_monitor = {{2.0}, {0.0}, 1e-9, 0.0};
+static const phf_model fake = {"fake",     2,          1,         6,
+                               fake_law,   fake_standard, fake_terms, 7,
+                               3,          3,          4,         fake_params,
+                               0.004,      10.0,       fake_jacobian, fake_energy,
+                               &fake_limits, &fake_monitor, NULL};
+
+/* a 4-joint fake for the Jacobi path of the conditioning check: J fixed, cond_2(J) = 27.4533 */
+static const double fake4_J[16] = {2.0, 0.0, 1.0, 0.3, 1.0, 3.0, 0.0, 0.0,
+                                   0.0, 1.0, 0.01, 0.0, 0.5, 0.0, 0.0, 4.0};
+static int fake4_jacobian(const double **arg, double **res, phf_int *iw, double *w, int mem) {
+    (void)arg;
+    (void)iw;
+    (void)w;
+    (void)mem;
+    memcpy(res[0], fake4_J, sizeof(fake4_J));
+    if (res[1] != NULL) memset(res[1], 0, 4 * sizeof(double));
+    return 0;
+}
+static int fake4_law(const double **arg, double **res, phf_int *iw, double *w, int mem) {
+    int i;
+    (void)iw;
+    (void)w;
+    (void)mem;
+    for (i = 0; i < 4; ++i) res[0][i] = arg[0][i];
+    if (res[1] != NULL) res[1][0] = 0.0;
+    return 0;
+}
+static const phf_estimator_config fake4_estimator = {
+    PHF_EST_SECANT, 1, 10.0, 0.2, 1e-3, {0.0}, 0.05, 1e-3, {0.0, 0.0, 0.0}};
+static const double fake4_params[8] = {1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0};
+static const phf_limits fake4_limits = {
+    30.0, {50.0}, {50.0}, {9.0, 9.0, 9.0, 9.0}, {1e6, 1e6, 1e6, 1e6}, {1.0, 1.0, 1.0, 1.0}};
+static const phf_model fake4 = {"fake4",     4,          1,          8,
+                                fake4_law,   fake_standard, fake_terms, 7,
+                                3,           3,          4,          fake4_params,
+                                0.004,       10.0,       fake4_jacobian, fake_energy,
+                                &fake4_limits, &fake_monitor, &fake4_estimator};
 
 int main(void) {
     phf_controller c;
@@ -71,7 +145,7 @@ int main(void) {
     CHECK(phf_controller_size() == sizeof(phf_controller));
     CHECK(phf_work_size(NULL) == 0);
     CHECK(phf_work_size(&fake) ==
-          4 * sizeof(double) + 3 * sizeof(phf_int) + 6 * sizeof(double *) + 2 * sizeof(double *));
+          4 * sizeof(double) + 3 * sizeof(phf_int) + 7 * sizeof(double *) + 3 * sizeof(double *));
     CHECK(phf_init(NULL, &fake, PHF_ROBUST, work, sizeof(work)) == PHF_ERR_ARG);
     CHECK(phf_init(&c, &fake, (phf_mode)7, work, sizeof(work)) == PHF_ERR_ARG);
     CHECK(phf_init(&c, &fake, PHF_ROBUST, work, 8) == PHF_ERR_WORK);
@@ -102,16 +176,139 @@ int main(void) {
     CHECK(fabs(phf_fdot(&c)[0] - expect_fdot) < 1e-12);
     CHECK(fabs(phf_sigma(&c)[0] - expect_sigma) < 1e-12);
 
-    /* non-finite inputs: tau = 0, status PHF_ERR_NONFINITE, state untouched */
+    /* non-finite inputs: the safe torque -D qdot, status PHF_ERR_NONFINITE, sigma kept */
     memcpy(nan_q, q, sizeof(q));
     nan_q[1] = NAN;
     CHECK(phf_step(&c, nan_q, qd, f, 0.004, tau) == PHF_ERR_NONFINITE);
-    CHECK(tau[0] == 0.0 && tau[1] == 0.0);
+    CHECK(tau[0] == -0.5 * 0.3 && tau[1] == -0.25 * 0.4);
     CHECK(fabs(phf_sigma(&c)[0] - expect_sigma) < 1e-12);
+    CHECK(phf_fdot(&c)[0] == 0.0); /* the estimator restarts */
+    {
+        double nan_qd[2] = {NAN, 0.4};
+        CHECK(phf_step(&c, q, nan_qd, f, 0.004, tau) == PHF_ERR_NONFINITE);
+        CHECK(tau[0] == 0.0 && tau[1] == -0.25 * 0.4); /* no damping on a non-finite qdot */
+    }
     CHECK(phf_step(&c, q, qd, f, 0.0, tau) == PHF_ERR_NONFINITE);
     CHECK(phf_step(&c, q, qd, f, INFINITY, tau) == PHF_ERR_NONFINITE);
     bad_params[2] = NAN;
     CHECK(phf_set_params(&c, bad_params) == PHF_ERR_NONFINITE);
+
+    /* safety: force range, conditioning, torque and rate limits, anti-windup */
+    {
+        double big_f[1] = {50.5}, sing_q[2] = {0.1, -0.999}, fast[2] = {1e3, -1e3};
+        double sigma_before = phf_sigma(&c)[0];
+        phf_limits lim = *phf_get_limits(&c);
+        CHECK(phf_step(&c, q, qd, big_f, 0.004, tau) == PHF_ERR_FORCE_RANGE);
+        CHECK(tau[0] == -0.15 && tau[1] == -0.1 && phf_sigma(&c)[0] == sigma_before);
+        CHECK(phf_step(&c, sing_q, qd, f, 0.004, tau) == PHF_ERR_SINGULAR);
+        CHECK(fabs(phf_cond_J(&c) - 1000.0) < 1e-6);
+        CHECK(tau[0] == -0.15 && tau[1] == -0.1);
+        /* safe torque is clamped to tau_max */
+        CHECK(phf_step(&c, nan_q, fast, f, 0.004, tau) == PHF_ERR_NONFINITE);
+        CHECK(tau[0] == -100.0 && tau[1] == 100.0);
+        /* a good step: cond of diag(1, 1.2) is 1.2 */
+        CHECK(phf_step(&c, q, qd, f, 0.004, tau) >= PHF_OK);
+        CHECK(fabs(phf_cond_J(&c) - 1.2) < 1e-12);
+        /* torque limit: tau[0] = 0.1 + 0.6 + 5 + fdot + sigma > 2 -> clamped, sigma frozen */
+        lim.tau_max[0] = 2.0;
+        CHECK(phf_set_limits(&c, &lim) == PHF_OK);
+        sigma_before = phf_sigma(&c)[0];
+        CHECK(phf_step(&c, q, qd, f, 0.004, tau) == PHF_LIMIT_TAU);
+        CHECK(tau[0] == 2.0 && phf_sigma(&c)[0] == sigma_before);
+        /* rate limit: from the previous 2.0, at most 10 * 0.004 per step */
+        lim.tau_max[0] = 100.0;
+        lim.tau_rate_max[0] = 10.0;
+        CHECK(phf_set_limits(&c, &lim) == PHF_OK);
+        CHECK(phf_step(&c, q, qd, f, 0.004, tau) == PHF_LIMIT_RATE);
+        CHECK(fabs(tau[0] - 2.04) < 1e-12);
+        /* anti-windup box */
+        lim.tau_rate_max[0] = 1e5;
+        lim.sigma_max[0] = 0.01;
+        CHECK(phf_set_limits(&c, &lim) == PHF_OK);
+        CHECK((phf_step(&c, q, qd, f, 0.004, tau) & PHF_LIMIT_SIGMA) != 0);
+        CHECK(phf_sigma(&c)[0] == 0.01);
+        /* bad limits are refused and change nothing */
+        lim.cond_J_max = 0.5;
+        CHECK(phf_set_limits(&c, &lim) == PHF_ERR_ARG);
+        lim.cond_J_max = 100.0;
+        lim.damping[1] = NAN;
+        CHECK(phf_set_limits(&c, &lim) == PHF_ERR_ARG);
+        lim.damping[1] = 0.25;
+        lim.tau_max[1] = -1.0;
+        CHECK(phf_set_limits(&c, &lim) == PHF_ERR_ARG);
+        CHECK(phf_get_limits(&c)->sigma_max[0] == 0.01);
+        lim = fake_limits;
+        lim.cond_J_max = INFINITY; /* +INFINITY disables a limit */
+        CHECK(phf_set_limits(&c, &lim) == PHF_OK);
+        CHECK(phf_step(&c, sing_q, qd, f, 0.004, tau) >= PHF_OK);
+        CHECK(phf_set_limits(&c, &fake_limits) == PHF_OK);
+        /* a null input pointer: PHF_ERR_ARG and tau = 0 */
+        CHECK(phf_step(&c, q, NULL, f, 0.004, tau) == PHF_ERR_ARG && tau[0] == 0.0);
+    }
+
+    /* conditioning by Jacobi rotations (n = 4) */
+    {
+        phf_controller c4;
+        double w4[64], q4[4] = {1.0, -20.0, 3.0, 4.0}, qd4[4] = {0.0, 0.0, 0.0, 0.0}, tau4[4];
+        CHECK(phf_init(&c4, &fake4, PHF_ROBUST, w4, sizeof(w4)) == PHF_OK);
+        CHECK(phf_step(&c4, q4, qd4, f, 0.004, tau4) == PHF_LIMIT_TAU);
+        CHECK(tau4[0] == 1.0 && tau4[1] == -9.0);
+        CHECK(fabs(phf_cond_J(&c4) - 27.45326300653721) < 1e-9);
+    }
+
+    /* passivity monitor: Jcl = 1/2 |qdot|^2 + ... with y = qdot */
+    {
+        phf_monitor mon;
+        double jcl, parts[3], y[2], k_hat[1] = {2.0}, d_hat[1] = {0.0}, sig[1] = {1.0};
+        double slow[2] = {0.1, 0.0}, t0[2] = {0.0, 0.0};
+        CHECK(phf_energy(&c, q, qd, f, sig, k_hat, d_hat, &jcl, parts, y) == PHF_OK);
+        CHECK(fabs(jcl - (0.125 + 0.25)) < 1e-15 && y[1] == 0.4 && parts[2] == 0.25);
+        CHECK(phf_monitor_init(&mon, &fake) == PHF_OK && mon.config.k_hat[0] == 2.0);
+        CHECK(phf_reset(&c) == PHF_OK);
+        CHECK(phf_monitor_update(&mon, &c, q, qd, f, t0, 0.004) == PHF_OK);
+        CHECK(phf_monitor_update(&mon, &c, q, slow, f, t0, 0.004) == PHF_OK); /* decrease */
+        CHECK(mon.increase < 0.0);
+        CHECK(phf_monitor_update(&mon, &c, q, qd, f, t0, 0.004) == PHF_MONITOR_FLAG);
+        CHECK(mon.flagged == 1 && mon.updates == 3 && mon.worst_excess > 0.1);
+        /* the torque-change term of the bound: |y| |dtau| dt covers the increase */
+        {
+            double big_dtau[2] = {1e3, 0.0};
+            CHECK(phf_monitor_update(&mon, &c, q, slow, f, t0, 0.004) == PHF_OK);
+            CHECK(phf_monitor_update(&mon, &c, q, qd, f, big_dtau, 0.004) == PHF_OK);
+        }
+        CHECK(phf_monitor_update(&mon, &c, nan_q, qd, f, t0, 0.004) == PHF_ERR_NONFINITE);
+    }
+
+    /* estimator selection: Broyden (eq 47) fed r = x[:m] = q0, rdot = (J qdot)[:m] = qdot0 */
+    {
+        phf_estimator_config cfg = phf_get_estimator(&c)->config;
+        double q2[2] = {0.2, 0.2}, f2[1] = {6.0}, s_expect;
+        CHECK(cfg.kind == PHF_EST_SECANT && cfg.cutoff_hz == 10.0 && cfg.m == 1);
+        cfg.kind = PHF_EST_BROYDEN;
+        cfg.stiffness0[0] = 100.0;
+        cfg.m = 2;
+        CHECK(phf_set_estimator(&c, &cfg) == PHF_ERR_ARG); /* m must match the model */
+        cfg.m = 1;
+        cfg.gamma = 1.5;
+        CHECK(phf_set_estimator(&c, &cfg) == PHF_ERR_ARG); /* gamma outside (0, 1] */
+        CHECK(phf_get_estimator(&c)->config.kind == PHF_EST_SECANT);
+        cfg.gamma = 0.2;
+        CHECK(phf_set_estimator(&c, &cfg) == PHF_OK);
+        CHECK(phf_reset(&c) == PHF_OK);
+        CHECK(phf_step(&c, q, qd, f, 0.004, tau) == PHF_OK);
+        CHECK(fabs(phf_fdot(&c)[0] - 100.0 * 0.3) < 1e-12);
+        CHECK(fabs(tau[0] - (0.1 + 0.6 + 5.0 + 30.0)) < 1e-12);
+        CHECK(phf_step(&c, q2, qd, f2, 0.004, tau) == PHF_OK);
+        s_expect = 100.0 + 0.2 * (1.0 - 100.0 * 0.1) * 0.1 / (0.1 * 0.1 + 1e-3 * 1e-3);
+        CHECK(fabs(phf_get_estimator(&c)->S[0] - s_expect) < 1e-9);
+        CHECK(fabs(phf_fdot(&c)[0] - s_expect * 0.3) < 1e-9);
+        /* a fault restarts the sample but keeps the learnt stiffness */
+        CHECK(phf_step(&c, nan_q, qd, f, 0.004, tau) == PHF_ERR_NONFINITE);
+        CHECK(phf_fdot(&c)[0] == 0.0 && fabs(phf_get_estimator(&c)->S[0] - s_expect) < 1e-9);
+        /* back to the model's secant */
+        cfg.kind = PHF_EST_SECANT;
+        CHECK(phf_set_estimator(&c, &cfg) == PHF_OK);
+    }
 
     /* reset clears sigma and the estimator */
     CHECK(phf_reset(&c) == PHF_OK);
