@@ -1,0 +1,75 @@
+# phforce real-time loop example: one generated controller + the phforce runtime + MuJoCo, in C.
+#
+#   make                      # build build/rt_loop and export build/planar_elbow_plant.xml
+#   make run PERIOD=0.001     # 10 s at 1 ms against MuJoCo, prints latency and jitter
+#   make ROBOT=ur5 BUILD=build-ur5 SAN="-fsanitize=address,undefined" ...
+#
+# To embed the controller in your own project, copy this Makefile (or the bundle it makes):
+# `make bundle` puts everything the controller needs in $(BUNDLE): include/ (phforce.h,
+# <robot>_model.h, <robot>_laws.h: the ONE include folder your code needs) and src/ (the runtime
+# and the generated C; src/ may hold private headers of the runtime too). Compile src/*.c with
+# -std=c99 -I $(BUNDLE)/include, link with -lm. No other dependency: MuJoCo is only the simulated
+# robot of this example.
+#
+# Variables (override on the command line):
+ROBOT      ?= planar_elbow
+PHFORCE    ?= ../..
+PYTHON     ?= $(PHFORCE)/.venv/bin/python
+MUJOCO_DIR ?= $(shell $(PYTHON) -c "import mujoco, os; print(os.path.dirname(mujoco.__file__))")
+BUILD      ?= build
+CC         ?= cc
+OPT        ?= -O2
+SAN        ?=
+PERIOD     ?=
+DURATION   ?= 10
+RUN_ARGS   ?=
+
+STRICT     := -std=c99 -pedantic -Wall -Wextra -Werror
+GEN        := $(PHFORCE)/generated/$(ROBOT)
+BUNDLE     := $(BUILD)/phforce_$(ROBOT)
+MUJOCO_LIB := $(firstword $(wildcard $(MUJOCO_DIR)/libmujoco.so*))
+PLANT      := $(BUILD)/$(ROBOT)_plant.xml
+CTRL_SRC   := $(wildcard $(PHFORCE)/runtime/src/*.[ch]) $(wildcard $(GEN)/*.c)
+CTRL_HDR   := $(wildcard $(PHFORCE)/runtime/include/*.h) $(wildcard $(GEN)/*.h)
+
+.PHONY: all bundle run clean FORCE
+all: $(BUILD)/rt_loop $(PLANT)
+
+# the bundle: one include folder and the sources
+bundle: $(BUNDLE)/.stamp
+# the list of files, rewritten only when it changes (a file added to the runtime rebuilds)
+$(BUNDLE)/files.txt: FORCE
+	@mkdir -p $(BUNDLE)
+	@echo "$(CTRL_SRC) $(CTRL_HDR)" | cmp -s - $@ || echo "$(CTRL_SRC) $(CTRL_HDR)" > $@
+$(BUNDLE)/.stamp: $(CTRL_SRC) $(CTRL_HDR) $(BUNDLE)/files.txt
+	@test -f $(GEN)/$(ROBOT)_model.c || (echo "no generated controller in $(GEN)" && false)
+	rm -rf $(BUNDLE)/include $(BUNDLE)/src $(BUILD)/obj
+	mkdir -p $(BUNDLE)/include $(BUNDLE)/src
+	cp $(CTRL_HDR) $(BUNDLE)/include/
+	cp $(CTRL_SRC) $(BUNDLE)/src/
+	touch $@
+FORCE:
+
+# the controller as a static library, strict C99
+$(BUILD)/libphforce_$(ROBOT).a: $(BUNDLE)/.stamp
+	mkdir -p $(BUILD)/obj
+	cd $(BUILD)/obj && for f in $(abspath $(BUNDLE))/src/*.c; do \
+	  $(CC) $(STRICT) $(OPT) -g $(SAN) -I $(abspath $(BUNDLE))/include -c $$f || exit 1; done
+	ar rcs $@ $(BUILD)/obj/*.o
+
+# MuJoCo's headers are not -pedantic clean: they come in with -isystem (their warnings off)
+$(BUILD)/rt_loop: main.c $(BUILD)/libphforce_$(ROBOT).a
+	@test -n "$(MUJOCO_LIB)" || (echo "no libmujoco in '$(MUJOCO_DIR)': set MUJOCO_DIR" && false)
+	$(CC) $(STRICT) $(OPT) -g $(SAN) -I $(BUNDLE)/include -isystem $(MUJOCO_DIR)/include \
+	  -DPHF_ROBOT_MODEL_H='"$(ROBOT)_model.h"' -DPHF_ROBOT_MODEL_FN=$(ROBOT)_model \
+	  main.c $(BUILD)/libphforce_$(ROBOT).a $(MUJOCO_LIB) -Wl,-rpath,$(MUJOCO_DIR) -lm -o $@
+
+$(PLANT): $(GEN)/manifest.json
+	mkdir -p $(BUILD)
+	$(PYTHON) -m phforce.export $(ROBOT) $@
+
+run: all
+	$(BUILD)/rt_loop $(PLANT) --duration $(DURATION) $(if $(PERIOD),--period $(PERIOD)) $(RUN_ARGS)
+
+clean:
+	rm -rf $(BUILD)

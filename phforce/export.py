@@ -1,0 +1,129 @@
+"""Export the MuJoCo validation plant as a self-contained MJCF file for C programs.
+
+The file is the model :class:`phforce.plant.Plant` builds (the URDF's arm, joint damping, the
+elastic chain as a spatial tendon, the force sensor at the tool site, the physics step and flags),
+written with ``MjSpec.to_xml``. What the Python plant applies at run time rather than through the
+model travels as MuJoCo ``<custom><numeric>`` fields, so that a C program (examples/rt_loop) can
+reproduce the plant with ``mj_loadXML`` alone:
+
+============================  =================================================================
+``phf_force_offset`` (m)      calibration error d (eq 22): joint torque d J_r' added every substep
+``phf_q0`` (n)                initial configuration (the target configuration x* = [L0 + f*/k; s*])
+``phf_dims`` (2 or 3)         world axes the distance r is measured in (polar: the task plane)
+``phf_push`` (5)              push: start (s), duration (s), world-frame force (N) at the tool body
+``phf_period`` (1)            the spec's servo period, s
+============================  =================================================================
+
+Only the elastic-chain environments (``polar``/``spherical`` tasks, m = 1) are exported: their
+environment is part of the MuJoCo model.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+from phforce.errors import PhforceError
+from phforce.spec import PLANES, RobotSpec, load_spec
+
+#: Task types whose environment (the elastic chain) is a MuJoCo tendon, exportable as MJCF.
+EXPORTABLE_TASKS = ("polar", "spherical")
+
+
+def plant_numerics(spec: RobotSpec, q0: np.ndarray) -> dict[str, list[float]]:
+    """The ``<custom><numeric>`` fields of the exported plant (see the module docstring)."""
+    sim = spec.simulation
+    offset = list(sim.force_offset) if sim is not None else [0.0] * spec.m
+    push = [0.0, 0.0, 0.0, 0.0, 0.0]
+    if sim is not None and sim.push_duration_s > 0 and any(v != 0 for v in sim.push_force):
+        push = [sim.push_time_s, sim.push_duration_s, *sim.push_force]
+    dims = list(PLANES[spec.task.plane]) if spec.task.kind == "polar" else [0, 1, 2]
+    return {
+        "phf_force_offset": [float(v) for v in offset],
+        "phf_q0": [float(v) for v in q0],
+        "phf_dims": [float(v) for v in dims],
+        "phf_push": [float(v) for v in push],
+        "phf_period": [float(spec.period_s)],
+    }
+
+
+@contextmanager
+def _capturing_specs() -> Iterator[list]:
+    """Record every MjSpec that ``mujoco.MjSpec.from_file`` makes inside the block.
+
+    The plant builds its MjSpec locally and keeps only the compiled model; this gets the spec
+    itself (for ``to_xml``) without duplicating the plant's construction.
+    """
+    import mujoco
+
+    made: list = []
+    original = mujoco.MjSpec.from_file
+
+    def from_file(*args: object, **kwargs: object) -> object:
+        made.append(original(*args, **kwargs))
+        return made[-1]
+
+    mujoco.MjSpec.from_file = staticmethod(from_file)
+    try:
+        yield made
+    finally:
+        mujoco.MjSpec.from_file = original
+
+
+def plant_xml(spec: RobotSpec, q0: np.ndarray | None = None) -> str:
+    """The MJCF text of the spec's plant with the numerics; q0 defaults to the target config."""
+    from phforce.plant import Plant
+
+    if spec.task.kind not in EXPORTABLE_TASKS or spec.m != 1:
+        raise PhforceError(
+            f"spec '{spec.name}': only elastic-chain plants ({', '.join(EXPORTABLE_TASKS)} tasks, "
+            f"m = 1) can be exported as MJCF, not task '{spec.task.kind}' with m = {spec.m}"
+        )
+    if q0 is None:
+        from phforce.demo import target_configuration
+        from phforce.reference import Reference
+
+        q0 = target_configuration(spec, Reference(spec))
+    q0 = np.asarray(q0, dtype=float).reshape(-1)
+    if q0.shape != (spec.n,) or not np.all(np.isfinite(q0)):
+        raise PhforceError(f"q0 must be {spec.n} finite numbers, got {q0}")
+    with _capturing_specs() as made:
+        plant = Plant(spec)
+    mspec = getattr(plant, "mjspec", None) or (made[-1] if made else None)
+    if mspec is None:
+        raise PhforceError("the MuJoCo plant did not come from MjSpec.from_file; cannot export")
+    for name, data in plant_numerics(spec, q0).items():
+        mspec.add_numeric(name=name, size=len(data), data=data)
+    mspec.compile()
+    return mspec.to_xml()
+
+
+def export_plant_xml(spec: RobotSpec, path: Path, q0: np.ndarray | None = None) -> Path:
+    """Write :func:`plant_xml` to ``path`` (folders created); return ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(plant_xml(spec, q0))
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m phforce.export SPEC FILE.xml``: the same as ``phforce export-plant``."""
+    p = argparse.ArgumentParser(prog="python -m phforce.export", description=__doc__)
+    p.add_argument("spec", help="spec file (TOML) or the name of a shipped robot")
+    p.add_argument("out", help="MJCF file to write")
+    args = p.parse_args(argv)
+    try:
+        export_plant_xml(load_spec(args.spec), Path(args.out))
+    except PhforceError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
