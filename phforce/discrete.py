@@ -1,0 +1,417 @@
+"""Sampled-data behaviour of the shipped controller: energy balance per servo step and the largest
+servo period at which the closed-loop energy still decreases.
+
+The proof (eqs 35-39) is a continuous-time argument; the real loop is sampled: the torque is held
+(zero-order hold) for one servo period, sigma is integrated by the runtime (``phf_step``, explicit
+Euler, eq 34) and the force rate is the runtime's low-pass filtered secant (eq 46). This module
+simulates that loop with the MuJoCo plant (:class:`phforce.plant.Plant`, the spec's elastic chain
+and calibration error d, no push) and the compiled controller, and evaluates along the trajectory,
+at every servo sample t_k:
+
+* the robust law's closed-loop energy Jcl = 1/2 z.z + U + 1/(2 ksigma) |sigma - d|^2 (eq 38), with
+  z = pi + kpi dU/dx' (eq 27), U = K/(2k) |f - f*|^2 + ks/2 |s - s*|^2 (eqs 20, 26, for the
+  chain's V = k/2 (r - L0)^2; f = k (r - L0) the true chain force), pi from the compiled terms;
+* the standard law's storage S = 1/2 pi.pi + U - d.(r - r*) + |d|^2 / (2 K k) (eqs 17, 22, 25: with
+  the constant disturbance d, dS/dt = -pi' C_sym pi <= 0 and S = 0 at the biased equilibrium of
+  eq 23);
+* the continuous-time dissipation rate P the proof predicts (eq 39: kpi |dJ/dx|_T^2 +
+  |dJ/dz|_Csym^2; standard: pi' C_sym pi).
+
+Per step, the energy balance compares the actual change J_{k+1} - J_k with the predicted
+-h (P_k + P_{k+1}) / 2: the excess is the energy the sampling (hold, Euler integration of sigma,
+estimator lag) injects. "Jcl still decreases" (:func:`decreasing`) is judged on the trajectory's
+quarters: the largest J in each quarter must not exceed the one before (unless below 1e-9 J(0)),
+and the last quarter's must be at most half of J(0). :func:`largest_stable_period` brackets the
+largest such period by doubling/halving from the spec's period and then bisection.
+
+The controller's safety layer (torque and rate limits, where the runtime has them) is switched off
+by default: this studies the law, not the limiter.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from phforce.binding import CController
+from phforce.errors import PhforceError
+from phforce.plant import Plant, simulate
+from phforce.proofcheck import _CBatch
+from phforce.reference import Reference
+from phforce.spec import RobotSpec
+
+LAWS = ("standard", "robust")
+#: Names of angular task coordinates (radians), as phforce.spec.ANGULAR_COORDINATES.
+ANGULAR = ("angle", "azimuth", "elevation", "rx", "ry", "rz")
+
+#: The criterion of :func:`decreasing`, in words (for reports).
+CRITERION = (
+    "from x* + [0.3 f*/k; 5 deg] at rest with sigma = 0 and the spec's calibration error d, "
+    "simulated for the horizon: no divergence, the largest J in each quarter of the run at most "
+    "the previous quarter's (or below 1e-9 J(0)), and the last quarter's at most J(0)/2"
+)
+
+
+@dataclass
+class Trajectory:
+    """A sampled-data run: storage J, predicted dissipation rate P (both at the servo samples)."""
+
+    law: str
+    period_s: float
+    physics_dt_s: float
+    t: np.ndarray
+    J: np.ndarray
+    P: np.ndarray
+    diverged: bool = False
+    message: str = ""
+
+    @property
+    def steps(self) -> int:
+        """Number of servo samples."""
+        return len(self.t)
+
+
+@dataclass(frozen=True)
+class EnergyBalance:
+    """Energy balance of a run, per servo step (see the module docstring)."""
+
+    period_s: float
+    steps: int
+    J0: float
+    J_end: float
+    actual_change: float  # J_end - J0
+    predicted_change: float  # sum of -h (P_k + P_k+1) / 2
+    injected: float  # sum of the positive per-step excess (actual - predicted)
+    worst_step_excess_rel: float  # largest per-step excess / J0
+    fraction_steps_increasing: float  # share of steps with J_k+1 > J_k
+
+    def as_dict(self) -> dict[str, float | int]:
+        """JSON-ready form."""
+        return dataclasses.asdict(self)
+
+
+@dataclass
+class StabilityResult:
+    """Outcome of :func:`largest_stable_period` for one law."""
+
+    law: str
+    largest_stable_s: float | None  # the largest period found stable (None: none found)
+    smallest_unstable_s: float | None  # the smallest period above it found unstable
+    evaluations: list[dict[str, float | bool]] = field(default_factory=list)
+    horizon_s: float = 0.0
+
+    def as_dict(self) -> dict[str, object]:
+        """JSON-ready form."""
+        return dataclasses.asdict(self)
+
+
+def _physics_dt(period_s: float, max_physics_dt_s: float) -> float:
+    return period_s / math.ceil(period_s / max_physics_dt_s - 1e-9)
+
+
+def _with_period(spec: RobotSpec, period_s: float, physics_dt_s: float) -> RobotSpec:
+    sim = spec.simulation
+    if sim is None:
+        raise PhforceError(
+            f"spec {spec.name} has no [simulation]; the sampled-data study needs one"
+        )
+    return dataclasses.replace(
+        spec, period_s=period_s, simulation=dataclasses.replace(sim, physics_dt_s=physics_dt_s)
+    )
+
+
+def initial_state(spec: RobotSpec, ref: Reference) -> np.ndarray:
+    """q at x* + [0.3 f*/k; 5 deg] (1 cm for a free length): the start of the runs
+    (x* = [L0 + f*/k; s*])."""
+    env = spec.environment
+    if env is None:
+        raise PhforceError(f"spec {spec.name} has no [environment] (needed here)")
+    f_star = np.array(spec.f_star)
+    r_star = env.rest_length + f_star / env.stiffness
+    x0 = np.concatenate([r_star + 0.3 * f_star / env.stiffness, np.array(spec.s_star)])
+    # free coordinates: 5 deg for an angle, 1 cm for a length (pose, cartesian tasks)
+    names = getattr(spec.task, "names", ("distance",) + ("angle",) * (len(x0) - 1))
+    for i in range(spec.m, len(x0)):
+        x0[i] += math.radians(5.0) if names[i] in ANGULAR else 0.01
+    q_star = ref.inverse_task(np.concatenate([r_star, spec.s_star]), np.array(spec.q_seed))
+    return ref.inverse_task(x0, q_star)
+
+
+def storage(
+    spec: RobotSpec,
+    law: str,
+    x: np.ndarray,
+    pi: np.ndarray,
+    T: np.ndarray,
+    C_sym: np.ndarray,
+    sigma: np.ndarray,
+    d: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(J, P) at N samples: the law's storage and its predicted dissipation rate (module
+    docstring; eqs 17, 22-27, 38-39). x, pi (N, n); T, C_sym (N, n, n); sigma (N, m)."""
+    env = spec.environment
+    if env is None:
+        raise PhforceError(f"spec {spec.name} has no [environment]")
+    m = spec.m
+    g = spec.gains
+    big_k, k = g.kf + 1.0, env.stiffness
+    f_star, s_star = np.array(spec.f_star), np.array(spec.s_star)
+    f = k * (x[:, :m] - env.rest_length)
+    fe, se = f - f_star, x[:, m:] - s_star
+    U = big_k / (2 * k) * np.sum(fe**2, axis=1) + 0.5 * g.ks * np.sum(se**2, axis=1)
+    du = np.concatenate([big_k * fe, g.ks * se], axis=1)
+    if law == "robust":
+        z = pi + g.kpi * du
+        J = 0.5 * np.sum(z**2, axis=1) + U + np.sum((sigma - d) ** 2, axis=1) / (2 * g.ksigma)
+        P = g.kpi * np.einsum("ni,nij,nj->n", du, T, du) + np.einsum("ni,nij,nj->n", z, C_sym, z)
+        return J, P
+    r_star = env.rest_length + f_star / k
+    J = 0.5 * np.sum(pi**2, axis=1) + U - (x[:, :m] - r_star) @ d + float(d @ d) / (2 * big_k * k)
+    P = np.einsum("ni,nij,nj->n", pi, C_sym, pi)
+    return J, P
+
+
+def simulate_storage(
+    spec: RobotSpec,
+    lib: Path,
+    law: str,
+    period_s: float,
+    duration_s: float = 2.0,
+    *,
+    ref: Reference | None = None,
+    q0: np.ndarray | None = None,
+    max_physics_dt_s: float = 1e-4,
+    limits: bool = False,
+) -> Trajectory:
+    """Run the sampled-data loop (MuJoCo plant, compiled ``law`` via phf_step at ``period_s``)
+    from :func:`initial_state` and evaluate the storage along it. A run that MuJoCo reports as
+    diverged is returned with ``diverged=True`` and the samples up to that point."""
+    if law not in LAWS:
+        raise PhforceError(f"unknown law {law!r} (standard or robust)")
+    ref = ref if ref is not None else Reference(spec)
+    q0 = q0 if q0 is not None else initial_state(spec, ref)
+    dt = _physics_dt(period_s, max_physics_dt_s)
+    sp = _with_period(spec, period_s, dt)
+    plant = Plant(sp, push=False)
+    ctrl = CController(lib, spec.name, law)
+    if not limits and hasattr(ctrl, "unlimited"):
+        ctrl.unlimited()
+    sigmas: list[np.ndarray] = []
+    rows: dict[str, list[np.ndarray]] = {"q": [], "qdot": [], "x": []}
+
+    def controller(t: float, q: np.ndarray, qdot: np.ndarray, f: np.ndarray) -> np.ndarray:
+        sigmas.append(ctrl.sigma)
+        rows["q"].append(q)
+        rows["qdot"].append(qdot)
+        rows["x"].append(plant.task_coordinates())
+        return ctrl.step(q, qdot, f, period_s)
+
+    diverged, message = False, ""
+    try:
+        simulate(plant, controller, q0, duration_s, period_s)
+    except PhforceError as exc:
+        diverged, message = True, str(exc)
+    q = np.array(rows["q"])
+    qdot = np.array(rows["qdot"])
+    x = np.array(rows["x"])
+    sigma = np.array(sigmas).reshape(len(q), spec.m)
+    ok = np.all(np.isfinite(q), axis=1) & np.all(np.isfinite(qdot), axis=1)
+    q, qdot, x, sigma = q[ok], qdot[ok], x[ok], sigma[ok]
+    terms = _CBatch(ctrl).terms(q, qdot) if len(q) else {"pi": q, "T": q, "C_sym": q}
+    d = np.asarray(sp.simulation.force_offset, dtype=float)  # type: ignore[union-attr]
+    if len(q):
+        J, P = storage(spec, law, x, terms["pi"], terms["T"], terms["C_sym"], sigma, d)
+    else:
+        J, P = np.zeros(0), np.zeros(0)
+    return Trajectory(
+        law=law,
+        period_s=period_s,
+        physics_dt_s=dt,
+        t=np.arange(len(J)) * period_s,
+        J=J,
+        P=P,
+        diverged=diverged,
+        message=message,
+    )
+
+
+def energy_balance(traj: Trajectory) -> EnergyBalance:
+    """The per-step energy balance of a run (module docstring)."""
+    J, P, h = traj.J, traj.P, traj.period_s
+    dJ = np.diff(J)
+    pred = -0.5 * h * (P[1:] + P[:-1])
+    excess = dJ - pred
+    j0 = float(J[0]) if len(J) else float("nan")
+    return EnergyBalance(
+        period_s=h,
+        steps=len(dJ),
+        J0=j0,
+        J_end=float(J[-1]) if len(J) else float("nan"),
+        actual_change=float(np.sum(dJ)),
+        predicted_change=float(np.sum(pred)),
+        injected=float(np.sum(np.maximum(excess, 0.0))),
+        worst_step_excess_rel=float(np.max(excess) / j0) if len(dJ) else float("nan"),
+        fraction_steps_increasing=float(np.mean(dJ > 0)) if len(dJ) else float("nan"),
+    )
+
+
+def decreasing(traj: Trajectory, floor_rel: float = 1e-9, final_ratio: float = 0.5) -> bool:
+    """Whether the storage decreases along the run (:data:`CRITERION`)."""
+    J = traj.J
+    if traj.diverged or len(J) < 8 or not np.all(np.isfinite(J)):
+        return False
+    quarters = [float(np.max(part)) for part in np.array_split(J, 4)]
+    floor = floor_rel * float(J[0])
+    monotone = all(quarters[i + 1] <= quarters[i] or quarters[i + 1] <= floor for i in range(3))
+    return monotone and quarters[3] <= final_ratio * float(J[0])
+
+
+def largest_stable_period(
+    spec: RobotSpec,
+    lib: Path,
+    law: str,
+    *,
+    start_s: float | None = None,
+    horizon_s: float = 2.0,
+    rel_tol: float = 0.02,
+    min_period_s: float = 1e-4,
+    max_period_s: float = 0.2,
+    ref: Reference | None = None,
+    limits: bool = False,
+    max_physics_dt_s: float = 1e-4,
+    progress: Callable[[str], None] | None = None,
+) -> StabilityResult:
+    """The largest servo period at which the storage still decreases (:func:`decreasing`).
+
+    From ``start_s`` (default: the spec's period) the period is doubled while stable (halved
+    while unstable) to bracket the boundary, which is then bisected until the bracket is within
+    ``rel_tol`` of the stable end. Every run is recorded in ``evaluations``.
+    """
+    ref = ref if ref is not None else Reference(spec)
+    q0 = initial_state(spec, ref)
+    result = StabilityResult(law, None, None, horizon_s=horizon_s)
+
+    def stable(h: float) -> bool:
+        traj = simulate_storage(
+            spec,
+            lib,
+            law,
+            h,
+            horizon_s,
+            ref=ref,
+            q0=q0,
+            limits=limits,
+            max_physics_dt_s=max_physics_dt_s,
+        )
+        ok = decreasing(traj)
+        j = traj.J
+        result.evaluations.append(
+            {
+                "period_s": h,
+                "stable": ok,
+                "diverged": traj.diverged,
+                "J_last_quarter_over_J0": float(np.max(np.array_split(j, 4)[-1]) / j[0])
+                if len(j) >= 8
+                else float("nan"),
+            }
+        )
+        if progress is not None:
+            progress(f"{law} law, period {h * 1e3:.3f} ms: {'stable' if ok else 'unstable'}")
+        return ok
+
+    h = start_s if start_s is not None else spec.period_s
+    lo: float | None = None
+    hi: float | None = None
+    if stable(h):
+        lo = h
+        while hi is None:
+            h *= 2.0
+            if h > max_period_s:
+                break
+            if stable(h):
+                lo = h
+            else:
+                hi = h
+    else:
+        hi = h
+        while lo is None:
+            h /= 2.0
+            if h < min_period_s:
+                break
+            if stable(h):
+                lo = h
+            else:
+                hi = h
+    if lo is not None and hi is not None:
+        while hi - lo > rel_tol * lo:
+            mid = 0.5 * (lo + hi)
+            if stable(mid):
+                lo = mid
+            else:
+                hi = mid
+    result.largest_stable_s = lo
+    result.smallest_unstable_s = hi
+    return result
+
+
+def discrete_study(
+    spec: RobotSpec,
+    lib: Path,
+    *,
+    horizon_s: float = 2.0,
+    rel_tol: float = 0.02,
+    laws: tuple[str, ...] = LAWS,
+    limits: bool = False,
+    max_physics_dt_s: float = 1e-4,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, object]:
+    """The discrete-time section of ``phforce verify``: at the spec's period, the energy balance
+    and the stability verdict of each law; the largest stable period of each law."""
+    ref = Reference(spec)
+    out: dict[str, object] = {
+        "plant": "MuJoCo (phforce.plant.Plant: the spec's URDF, elastic chain and calibration "
+        "error d, no push; physics step <= max_physics_dt_s dividing the period)",
+        "controller": "compiled phf_step: zero-order hold, sigma integrated by the runtime, "
+        "low-pass secant force rate (eq 46)" + ("" if limits else "; safety limits off"),
+        "period_s": spec.period_s,
+        "horizon_s": horizon_s,
+        "max_physics_dt_s": max_physics_dt_s,
+        "bisection_rel_tol": rel_tol,
+        "criterion": CRITERION,
+        "laws": {},
+    }
+    for law in laws:
+        traj = simulate_storage(
+            spec,
+            lib,
+            law,
+            spec.period_s,
+            horizon_s,
+            ref=ref,
+            limits=limits,
+            max_physics_dt_s=max_physics_dt_s,
+        )
+        res = largest_stable_period(
+            spec,
+            lib,
+            law,
+            horizon_s=horizon_s,
+            rel_tol=rel_tol,
+            ref=ref,
+            limits=limits,
+            max_physics_dt_s=max_physics_dt_s,
+            progress=progress,
+        )
+        out["laws"][law] = {  # type: ignore[index]
+            "stable_at_period": decreasing(traj),
+            "energy_balance_at_period": energy_balance(traj).as_dict(),
+            "largest_stable_period_s": res.largest_stable_s,
+            "smallest_unstable_period_s": res.smallest_unstable_s,
+            "evaluations": res.evaluations,
+        }
+    return out

@@ -1,0 +1,350 @@
+"""Robustness envelope: the shipped controller in closed loop over a grid of off-nominal conditions.
+
+Each scenario runs the compiled law (``phf_step`` at the spec's servo period) on the MuJoCo plant
+(:class:`phforce.plant.Plant`, the spec's physics step, no push) from the same perturbed start as
+the discrete-time study (x* + [0.3 f*/k; 5 deg] at rest, sigma = 0; x* the target of the scenario's
+environment) and varies:
+
+* the environment stiffness, ``stiffness_factor`` x the spec's (the target r* = L0 + f*/k moves;
+  when it is out of the arm's reach the run starts from the nominal target and is reported
+  ``reachable = False``);
+* force-sensor noise, Gaussian with standard deviation ``noise_N`` added to every force sample the
+  controller sees (fixed seed);
+* a measurement delay of ``delay_samples`` servo samples (q, qdot and f);
+* the calibration error d (eq 22), ``force_offset_N``.
+
+A run has converged when it did not diverge and, over its last second, the mean |f - f*| (the true
+chain force) is at most 1 % of |f*| and the mean |s - s*| at most 1 deg.
+
+Runs are independent: :func:`run_envelope` submits one task per scenario to an executor with the
+``concurrent.futures`` interface (``submit(fn, *args)`` returning a future with ``result()``). The
+default is a :class:`concurrent.futures.ProcessPoolExecutor` with 2 workers; on a cluster pass a
+Dask executor (``distributed.Client(address).get_executor()``) or Ray's futures
+(:func:`make_executor` builds either; they are the optional extras ``phforce[dask]`` and
+``phforce[ray]``). Workers need the spec and the compiled library at the same paths (a shared file
+system) and phforce installed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Iterable
+from concurrent.futures import Future
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from phforce.errors import PhforceError
+from phforce.spec import RobotSpec
+
+#: Default sweep axes (factors of the spec's stiffness; N; samples; factors of the spec's d).
+STIFFNESS_FACTORS = (0.1, 0.2, 0.5, 1.0, 2.0, 3.0, 5.0, 10.0)
+NOISE_N = (0.0, 0.05, 0.5)
+DELAYS = (0, 1)
+OFFSET_FACTORS = (1.0, 2.5)
+
+
+class Executor(Protocol):
+    """What :func:`run_envelope` needs of an executor (concurrent.futures, Dask, Ray adapter)."""
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any) -> Any:  # returns a future
+        """Schedule ``fn(*args)``; the returned object has ``result()``."""
+        ...
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One off-nominal condition (module docstring)."""
+
+    stiffness_factor: float = 1.0
+    noise_N: float = 0.0
+    delay_samples: int = 0
+    force_offset_N: float = 0.0
+    law: str = "robust"
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class ScenarioResult:
+    """Outcome of one scenario."""
+
+    scenario: Scenario
+    converged: bool
+    diverged: bool
+    reachable: bool
+    force_error_final_N: float
+    angle_error_final_deg: float
+    max_force_error_N: float
+    wall_s: float
+    message: str = ""
+
+    def as_dict(self) -> dict[str, object]:
+        """Flat JSON-ready form (the scenario's fields first)."""
+        out = asdict(self.scenario)
+        out.update({k: v for k, v in asdict(self).items() if k != "scenario"})
+        return out
+
+
+def default_scenarios(spec: RobotSpec, law: str = "robust") -> list[Scenario]:
+    """The full grid of the default axes; d in multiples of the spec's calibration error (4 N
+    when the spec has none)."""
+    sim = spec.simulation
+    d0 = float(sim.force_offset[0]) if sim is not None and sim.force_offset else 0.0
+    d0 = d0 if d0 != 0.0 else 4.0
+    out = []
+    for k in STIFFNESS_FACTORS:
+        for noise in NOISE_N:
+            for delay in DELAYS:
+                for fo in OFFSET_FACTORS:
+                    out.append(Scenario(k, noise, delay, fo * d0, law, seed=len(out)))
+    return out
+
+
+def run_scenario(
+    spec_path: str, lib_path: str, scenario: Scenario, duration_s: float = 10.0
+) -> ScenarioResult:
+    """Simulate one scenario (a top-level function, so that process and cluster workers can
+    import it). ``spec_path`` is a spec file or a shipped robot's name."""
+    from phforce.binding import CController
+    from phforce.demo import angle_error_deg, force_error
+    from phforce.discrete import initial_state
+    from phforce.plant import Plant, simulate
+    from phforce.reference import Reference
+    from phforce.spec import load_spec
+
+    t0 = time.perf_counter()
+    spec = load_spec(spec_path)
+    env, sim = spec.environment, spec.simulation
+    if env is None or sim is None:
+        raise PhforceError(f"spec {spec.name} needs [environment] and [simulation] for the sweep")
+    m = spec.m
+    ref = Reference(spec)
+    nominal_q0 = initial_state(spec, ref)
+    spec = dataclasses.replace(
+        spec,
+        environment=dataclasses.replace(env, stiffness=env.stiffness * scenario.stiffness_factor),
+        simulation=dataclasses.replace(sim, force_offset=(scenario.force_offset_N,) * m),
+    )
+    reachable, message = True, ""
+    try:
+        q0 = initial_state(spec, ref)
+    except PhforceError as exc:
+        reachable, message, q0 = False, f"target out of reach: {exc}", nominal_q0
+    plant = Plant(spec, push=False)
+    ctrl = CController(Path(lib_path), spec.name, scenario.law)
+    if hasattr(ctrl, "unlimited"):
+        ctrl.unlimited()
+    rng = np.random.default_rng(scenario.seed)
+    period = spec.period_s
+    queue: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+
+    def controller(t: float, q: np.ndarray, qdot: np.ndarray, f: np.ndarray) -> np.ndarray:
+        seen = f + scenario.noise_N * rng.standard_normal(m) if scenario.noise_N else f
+        queue.append((q, qdot, seen))
+        qd, qdd, fd = queue.pop(0) if len(queue) > scenario.delay_samples else queue[0]
+        return ctrl.step(qd, qdd, fd, period)
+
+    diverged = False
+    f_err = ang = peak = math.nan
+    try:
+        res = simulate(plant, controller, q0, duration_s, period)
+        err = force_error(spec, res)
+        last = res.t >= res.t[-1] - 1.0
+        f_err = float(err[last].mean())
+        ang = float(angle_error_deg(spec, res)[last].mean())
+        peak = float(err.max())
+    except PhforceError as exc:
+        diverged, message = True, (message + "; " if message else "") + str(exc).splitlines()[0]
+    f_star = float(np.linalg.norm(spec.f_star))
+    converged = (not diverged) and f_err <= 0.01 * f_star and ang <= 1.0
+    return ScenarioResult(
+        scenario=scenario,
+        converged=bool(converged),
+        diverged=diverged,
+        reachable=reachable,
+        force_error_final_N=f_err,
+        angle_error_final_deg=ang,
+        max_force_error_N=peak,
+        wall_s=time.perf_counter() - t0,
+        message=message,
+    )
+
+
+class SerialExecutor:
+    """Runs each submitted call at once, in this process (debugging, tiny sweeps)."""
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any) -> Future:
+        """Call ``fn(*args)`` now; return a finished future."""
+        fut: Future = Future()
+        try:
+            fut.set_result(fn(*args))
+        except BaseException as exc:  # delivered through result(), like a pool's
+            fut.set_exception(exc)
+        return fut
+
+    def shutdown(self, wait: bool = True) -> None:
+        """Nothing to release."""
+
+
+class RayExecutor:
+    """Ray's tasks behind ``submit``: each call is a ``ray.remote`` task; its ObjectRef's
+    ``future()`` is a concurrent.futures future."""
+
+    def __init__(self, address: str | None = None) -> None:
+        try:
+            import ray
+        except ImportError as exc:
+            raise PhforceError("the ray executor needs Ray: pip install 'phforce[ray]'") from exc
+        if not ray.is_initialized():
+            ray.init(address=address)
+        self._ray = ray
+
+    def submit(self, fn: Callable[..., Any], /, *args: Any) -> Any:
+        """Run ``fn(*args)`` as a Ray task."""
+        return self._ray.remote(fn).remote(*args).future()
+
+    def shutdown(self, wait: bool = True) -> None:
+        """Leave the Ray runtime to its owner."""
+
+
+def make_executor(kind: str = "process", workers: int = 2, address: str | None = None) -> Any:
+    """An executor by name: ``process`` (ProcessPoolExecutor, spawn, ``workers``), ``serial``,
+    ``dask`` (``distributed.Client(address).get_executor()``; a local cluster when address is
+    None) or ``ray`` (:class:`RayExecutor`)."""
+    if kind == "process":
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        return ProcessPoolExecutor(
+            max_workers=workers, mp_context=multiprocessing.get_context("spawn")
+        )
+    if kind == "serial":
+        return SerialExecutor()
+    if kind == "dask":
+        try:
+            from distributed import Client
+        except ImportError as exc:
+            raise PhforceError("the dask executor needs Dask: pip install 'phforce[dask]'") from exc
+        client = Client(address) if address else Client(n_workers=workers)
+        return client.get_executor()
+    if kind == "ray":
+        return RayExecutor(address)
+    raise PhforceError(f"unknown executor {kind!r} (process, serial, dask or ray)")
+
+
+@dataclass
+class EnvelopeResult:
+    """All scenario results, in the order of the scenarios."""
+
+    spec_name: str
+    results: list[ScenarioResult]
+    duration_s: float
+    executor: str
+    wall_s: float
+
+    def as_dict(self) -> dict[str, object]:
+        """JSON-ready form."""
+        return {
+            "duration_s": self.duration_s,
+            "executor": self.executor,
+            "wall_s": self.wall_s,
+            "converged": sum(r.converged for r in self.results),
+            "runs": len(self.results),
+            "rows": [r.as_dict() for r in self.results],
+        }
+
+
+def run_envelope(
+    spec: RobotSpec,
+    lib: Path,
+    scenarios: Iterable[Scenario] | None = None,
+    *,
+    executor: Executor | None = None,
+    workers: int = 2,
+    duration_s: float = 10.0,
+    progress: Callable[[int, int], None] | None = None,
+) -> EnvelopeResult:
+    """Run every scenario (default :func:`default_scenarios`) through ``executor`` (default: a
+    ProcessPoolExecutor with ``workers`` processes, shut down afterwards; a passed executor is
+    left running). ``progress(done, total)`` is called as results arrive, in order."""
+    todo = list(scenarios) if scenarios is not None else default_scenarios(spec)
+    own = executor is None
+    ex: Any = make_executor("process", workers) if own else executor
+    t0 = time.perf_counter()
+    try:
+        futures = [
+            ex.submit(run_scenario, str(spec.path), str(Path(lib).resolve()), s, duration_s)
+            for s in todo
+        ]
+        results = []
+        for i, fut in enumerate(futures):
+            results.append(fut.result())
+            if progress is not None:
+                progress(i + 1, len(futures))
+    finally:
+        if own:
+            ex.shutdown(wait=True)
+    name = type(ex).__name__ + (f"({workers} workers)" if own else "")
+    return EnvelopeResult(spec.name, results, duration_s, name, time.perf_counter() - t0)
+
+
+def plot_envelope(spec: RobotSpec, env: EnvelopeResult, path: Path) -> Path:
+    """Final force error against stiffness factor, one panel per calibration error, one line per
+    (noise, delay); filled markers converged, crosses not (diverged runs at the top)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    offsets = sorted({r.scenario.force_offset_N for r in env.results})
+    fig, axes = plt.subplots(1, len(offsets), figsize=(4.6 * len(offsets), 4.8), sharey=True)
+    axes = np.atleast_1d(axes)
+    band = 0.01 * float(np.linalg.norm(spec.f_star))
+    finite = [r.force_error_final_N for r in env.results if math.isfinite(r.force_error_final_N)]
+    top = max([band * 10, *finite]) * 3
+    combos = sorted({(r.scenario.noise_N, r.scenario.delay_samples) for r in env.results})
+    xs_all = sorted({r.scenario.stiffness_factor for r in env.results})
+    for ax, d in zip(axes, offsets, strict=True):
+        for c, (noise, delay) in enumerate(combos):
+            rows = sorted(
+                (
+                    r
+                    for r in env.results
+                    if r.scenario.force_offset_N == d
+                    and (r.scenario.noise_N, r.scenario.delay_samples) == (noise, delay)
+                ),
+                key=lambda r: r.scenario.stiffness_factor,
+            )
+            if not rows:
+                continue
+            xs = [r.scenario.stiffness_factor for r in rows]
+            ys = [
+                r.force_error_final_N if math.isfinite(r.force_error_final_N) else top for r in rows
+            ]
+            color = f"C{c % 10}"
+            ax.plot(xs, ys, "-", color=color, lw=0.8, label=f"noise {noise:g} N, delay {delay}")
+            for r, x, y in zip(rows, xs, ys, strict=True):
+                ax.plot(x, y, "o" if r.converged else "x", color=color, ms=5)
+        ax.axhline(band, color="k", ls=":", lw=0.8)
+        ax.axhline(top, color="0.6", ls="--", lw=0.6)
+        ax.text(xs_all[0], top * 1.15, "diverged", fontsize=7, color="0.4")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_title(f"d = {d:g} N")
+        ax.set_xlabel("stiffness / nominal")
+    axes[0].set_ylabel("final |f - f*| (N, mean of last 1 s)")
+    handles, labels = axes[-1].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=min(3, len(labels)))
+    fig.suptitle(
+        f"{spec.name}: robustness envelope ({env.results[0].scenario.law} law, "
+        f"{env.duration_s:g} s runs; o converged, x not; dotted: 1 % of f*)"
+    )
+    fig.tight_layout(rect=(0.0, 0.1, 1.0, 1.0))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

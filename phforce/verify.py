@@ -1,0 +1,679 @@
+"""``phforce verify``: the passivity proof of the shipped controller, checked on one robot.
+
+Sections (each can be skipped):
+
+* ``checks``: on N sampled states (:func:`phforce.proofcheck.sample_batch`) every identity of the
+  proof, evaluated on the compiled C with the NumPy/Pinocchio reference as the independent side
+  (:data:`phforce.proofcheck.VERIFY_TOLERANCES`: T symmetric positive definite and T T = A
+  (eq 24), xdot = T pi (eq 6), KE = pi.pi/2 (eq 25), C_skew skew (eq 7), eq 43, the closed loop
+  dchi/dt = Q dJcl/dchi' from the reference plant driven by the compiled law (eqs 35-38),
+  sym(Q) <= 0 and the energy rate of eq 39), the C against the reference laws, and
+* ``casadi``: the compiled C against derive's CasADi graph evaluated in Python (second opinion);
+* ``symbolic``: for n = 2, the SymPy proofs of the planar identities (proven / not proven);
+* ``audit``: the paper's Appendix B (eqs 44-45), the literal C(x, z) of eqs 28/37 and eq 40,
+  measured (:mod:`phforce.audit`; these are findings about the paper, not pass/fail checks);
+* ``discrete``: the sampled loop (:mod:`phforce.discrete`): energy balance per step at the
+  spec's period and the largest period at which the closed-loop energy still decreases;
+* ``envelope``: the robustness sweep (:mod:`phforce.envelope`) as a table and a plot.
+
+The verdict fails when a check exceeds its tolerance, a SymPy identity is not proven, or the
+robust law's energy does not decrease at the spec's own servo period. The result is one JSON
+document (schema in README.md, "phforce verify") and optionally a Markdown report.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import platform
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from phforce.errors import PhforceError
+from phforce.spec import RobotSpec
+
+SCHEMA = "phforce-verify/1"
+SECTIONS = ("checks", "casadi", "symbolic", "audit", "discrete", "envelope")
+#: From this many states on (and with more than one worker) the checks run on a process pool.
+PARALLEL_MIN_SAMPLES = 20_000
+#: States of the audit when the checks ran on a process pool (the first of the same sample).
+AUDIT_SAMPLES = 10_000
+
+
+@dataclass
+class VerifyOptions:
+    """What ``phforce verify`` runs (see the module docstring)."""
+
+    samples: int = 10_000
+    seed: int = 0
+    skip: frozenset[str] = field(default_factory=frozenset)
+    lib: Path | None = None
+    out_dir: Path | None = None
+    workers: int = 2
+    executor: str = "process"
+    address: str | None = None
+    discrete_horizon_s: float = 2.0
+    envelope_duration_s: float = 10.0
+    envelope_scenarios: list[Any] | None = None
+
+    def runs(self, section: str) -> bool:
+        """Whether ``section`` is to be run."""
+        return section not in self.skip
+
+
+def _progress(console: Console) -> Progress:
+    return Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+    )
+
+
+def default_out_dir(spec: RobotSpec, opts: VerifyOptions) -> Path:
+    """--out, or phforce-out/verify/<robot>."""
+    return opts.out_dir if opts.out_dir is not None else Path("phforce-out") / "verify" / spec.name
+
+
+def resolve_library(spec: RobotSpec, opts: VerifyOptions, log: Callable[[str], None]) -> dict:
+    """The compiled controller to verify: ``--lib``; else the checked-in generated/<robot>
+    compiled (when its manifest's spec hash matches the spec); else built from the spec."""
+    out = default_out_dir(spec, opts)
+    if opts.lib is not None:
+        lib = Path(opts.lib)
+        if not lib.is_file():
+            raise PhforceError(f"--lib {lib}: no such file")
+        return {"path": str(lib.resolve()), "source": "given (--lib)"}
+    from phforce.codegen.build import compile_shared
+    from phforce.paths import generated_dir
+
+    gen = generated_dir() / spec.name
+    manifest = gen / "manifest.json"
+    if manifest.is_file() and json.loads(manifest.read_text()).get("spec_sha256") == spec.digest():
+        lib = compile_shared(gen, out / f"lib{spec.name}.so")
+        log(f"compiled the checked-in {gen} into {lib}")
+        return {"path": str(lib.resolve()), "source": f"generated/{spec.name} (checked in)"}
+    from phforce.pipeline import build_robot
+
+    build = build_robot(spec, out, log)
+    return {"path": str(build.library.resolve()), "source": "derived, emitted, compiled from spec"}
+
+
+def _state_dict(states: Any, fdot: np.ndarray, i: int) -> dict[str, list[float]]:
+    return {
+        "index": i,  # type: ignore[dict-item]
+        "q": states.q[i].tolist(),
+        "qdot": states.qdot[i].tolist(),
+        "f": states.f[i].tolist(),
+        "fdot": fdot[i].tolist(),
+        "sigma": states.sigma[i].tolist(),
+        "d": states.d[i].tolist(),
+        "stiffness": states.stiffness[i].tolist(),
+    }
+
+
+def _check_entry(res: Any, values: np.ndarray, equations: str, worst_state: dict) -> dict:
+    return {
+        "description": res.description,
+        "equations": equations,
+        "worst": res.worst,
+        "median": res.median,
+        "tolerance": res.tolerance,
+        "samples": res.samples,
+        "passed": res.passed,
+        "worst_state": worst_state,
+    }
+
+
+def run_checks_section(
+    spec: RobotSpec, lib: Path, opts: VerifyOptions, console: Console
+) -> tuple[dict, Any]:
+    """The ``checks`` (and ``casadi``) sections: returns (JSON part, a BatchEvaluation for the
+    audit). From PARALLEL_MIN_SAMPLES states on (and workers > 1) the residuals are computed on a
+    process pool and the audit uses the first AUDIT_SAMPLES of the same states."""
+    from phforce.binding import CController
+    from phforce.proofcheck import (
+        VERIFY_EQUATIONS,
+        batch_residuals,
+        casadi_residuals,
+        closed_loop_sums,
+        diagnosis_from_sums,
+        evaluate_batch,
+        parallel_residuals,
+        sample_batch,
+        summarise,
+    )
+    from phforce.reference import Reference
+
+    ref = Reference(spec)
+    try:
+        ctrl = CController(lib, spec.name, "robust")
+    except (AttributeError, OSError) as exc:
+        raise PhforceError(f"cannot load the controller of {spec.name} from {lib}: {exc}") from None
+    states = sample_batch(spec, opts.samples, opts.seed)
+    want_casadi = opts.runs("casadi") and opts.runs("checks")
+    parallel = opts.workers > 1 and len(states) >= PARALLEL_MIN_SAMPLES and opts.runs("checks")
+    t0 = time.perf_counter()
+    casadi_note = "skipped"
+    ev = None
+    if parallel:
+        with _progress(console) as progress:
+            task = progress.add_task(f"checks on {opts.workers} processes", total=len(states))
+            out = parallel_residuals(
+                spec,
+                lib,
+                states,
+                workers=opts.workers,
+                casadi=want_casadi,
+                progress=lambda done: progress.update(task, completed=done),
+            )
+        residuals, fdot, sums = out["residuals"], out["fdot"], out["sums"]
+        if want_casadi:
+            casadi_note = (
+                f"run (in the {opts.workers} worker processes)"
+                if "c_vs_casadi" in residuals
+                else "not available for this spec (derive cannot build its CasADi graph)"
+            )
+        seconds = time.perf_counter() - t0
+        mode = f"{opts.workers} processes"
+    else:
+        with _progress(console) as progress:
+            tasks = {
+                "reference": progress.add_task("reference model (Pinocchio)", total=len(states)),
+                "plant": progress.add_task("plant + compiled law (ABA)", total=len(states)),
+            }
+            ev = evaluate_batch(
+                spec, ctrl, ref, states, lambda st, i: progress.update(tasks[st], completed=i)
+            )
+        residuals = batch_residuals(ev)
+        seconds = time.perf_counter() - t0
+        fdot, sums = ev.fdot, closed_loop_sums(ev)
+        mode = "1 process"
+        if want_casadi:
+            t1 = time.perf_counter()
+            try:
+                from phforce.derive.law import derive
+
+                residuals["c_vs_casadi"] = casadi_residuals(ev, derive(spec).functions())
+            except (NotImplementedError, KeyError, AssertionError, RuntimeError) as exc:
+                casadi_note = f"not available for this spec: {type(exc).__name__}: {exc}"
+            else:
+                casadi_note = f"run ({time.perf_counter() - t1:.2f} s)"
+    checks: dict[str, dict] = {}
+    for name, values in residuals.items():  # type: ignore[union-attr]
+        res = summarise(name, values)
+        worst = int(np.nanargmax(values)) if not np.all(np.isnan(values)) else 0
+        checks[name] = _check_entry(
+            res, values, VERIFY_EQUATIONS[name], _state_dict(states, fdot, worst)
+        )
+    diagnosis = None
+    if not checks["closed_loop_residual"]["passed"]:
+        diagnosis = diagnosis_from_sums(sums)  # type: ignore[arg-type]
+    if ev is None and opts.runs("audit"):
+        ev = evaluate_batch(spec, ctrl, ref, states.take(slice(0, AUDIT_SAMPLES)))
+    part = {
+        "checks": checks,
+        "casadi": casadi_note,
+        "closed_loop_diagnosis": diagnosis,
+        "checks_seconds": seconds,
+        "checks_mode": mode,
+        "throughput_states_per_s": len(states) / seconds if seconds > 0 else None,
+        "audit_samples": len(ev) if ev is not None else 0,
+        "stage_seconds": ev.seconds if ev is not None else {},
+    }
+    return part, ev
+
+
+def run_symbolic_section(spec: RobotSpec, console: Console) -> dict:
+    """SymPy proofs of the planar identities (n = 2 only)."""
+    if spec.n != 2:
+        return {"status": f"not applicable (n = {spec.n}; the SymPy proofs are planar)"}
+    try:
+        from phforce.derive.symbolic import prove_planar_identities
+    except ImportError as exc:
+        return {"status": f"unavailable: {exc}"}
+    with console.status("SymPy proofs of the planar identities"):
+        t0 = time.perf_counter()
+        results = prove_planar_identities()
+    return {
+        "status": "run",
+        "seconds": time.perf_counter() - t0,
+        "results": [
+            {
+                "name": r.name,
+                "statement": r.statement,
+                "proven": bool(r.proven),
+                "residual": str(r.residual),
+                "scope": r.scope,
+                "seconds": float(r.seconds),
+            }
+            for r in results
+        ],
+    }
+
+
+def run_audit_section(ev: Any, spec: RobotSpec, opts: VerifyOptions, console: Console) -> dict:
+    """The paper audit (numerical on the sampled states; exact SymPy check for n = 2)."""
+    from phforce.audit import audit_batch, symbolic_appendix_b
+
+    items = audit_batch(ev)
+    sym: Any = "skipped"
+    if spec.n == 2 and opts.runs("symbolic"):
+        with console.status("SymPy check of Appendix B (eqs 44-45)"):
+            sym = symbolic_appendix_b()
+    return {"items": [it.as_dict() for it in items], "symbolic_appendix_b": sym}
+
+
+def run_discrete_section(spec: RobotSpec, lib: Path, opts: VerifyOptions, console: Console) -> dict:
+    """Energy balance at the spec's period and the largest stable period of each law."""
+    from phforce.discrete import discrete_study
+
+    with console.status("sampled-data study (MuJoCo)") as status:
+        return discrete_study(
+            spec,
+            lib,
+            horizon_s=opts.discrete_horizon_s,
+            progress=lambda msg: status.update(f"sampled-data study: {msg}"),
+        )
+
+
+def run_envelope_section(
+    spec: RobotSpec, lib: Path, opts: VerifyOptions, out_dir: Path, console: Console
+) -> dict:
+    """The robustness sweep, its table rows and its plot."""
+    from phforce.envelope import default_scenarios, make_executor, plot_envelope, run_envelope
+
+    scenarios = opts.envelope_scenarios or default_scenarios(spec)
+    own = opts.executor != "process"
+    executor = make_executor(opts.executor, opts.workers, opts.address) if own else None
+    with _progress(console) as progress:
+        task = progress.add_task(
+            f"robustness envelope ({opts.executor}, {opts.workers} workers)", total=len(scenarios)
+        )
+        env = run_envelope(
+            spec,
+            lib,
+            scenarios,
+            executor=executor,
+            workers=opts.workers,
+            duration_s=opts.envelope_duration_s,
+            progress=lambda done, total: progress.update(task, completed=done),
+        )
+    if executor is not None and hasattr(executor, "shutdown"):
+        executor.shutdown(wait=True)
+    plot = plot_envelope(spec, env, out_dir / f"{spec.name}_envelope.png")
+    return {**env.as_dict(), "plot": str(plot)}
+
+
+def _versions() -> dict[str, str]:
+    from importlib import metadata
+
+    out = {"python": platform.python_version()}
+    for pkg in ("phforce", "numpy", "pin", "mujoco", "casadi", "sympy"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = "?"
+    return out
+
+
+def verdict(doc: dict) -> list[str]:
+    """The names of everything that failed (empty when verify passes)."""
+    failed = [k for k, c in doc.get("checks", {}).items() if not c["passed"]]
+    sym = doc.get("symbolic", {})
+    for r in sym.get("results", []):
+        if not r["proven"]:
+            failed.append(f"symbolic:{r['name']} ({r['scope'].split(':')[0].split(',')[0]})")
+    disc = doc.get("discrete", {})
+    rob = disc.get("laws", {}).get("robust") if isinstance(disc, dict) else None
+    if rob is not None and not rob["stable_at_period"]:
+        failed.append("discrete:robust_stable_at_period")
+    return failed
+
+
+def run_verify(spec: RobotSpec, opts: VerifyOptions, console: Console) -> dict:
+    """Run every section not skipped; print the tables; return the JSON document."""
+    t_start = time.perf_counter()
+    bad = sorted(set(opts.skip) - set(SECTIONS))
+    if bad:
+        raise PhforceError(f"unknown section(s) {', '.join(bad)} (known: {', '.join(SECTIONS)})")
+    if opts.samples < 1:
+        raise PhforceError(f"--samples must be >= 1, got {opts.samples}")
+    out_dir = (
+        opts.out_dir if opts.out_dir is not None else Path("phforce-out") / "verify" / spec.name
+    )
+    out_dir.mkdir(parents=True, exist_ok=True)
+    console.rule(f"phforce verify: {spec.name}")
+
+    def log(msg: str) -> None:
+        console.print(f"[dim]·[/dim] {msg}")
+
+    timing: dict[str, float] = {}
+    t0 = time.perf_counter()
+    library = resolve_library(spec, opts, log)
+    timing["library"] = time.perf_counter() - t0
+    lib = Path(library["path"])
+    doc: dict[str, Any] = {
+        "schema": SCHEMA,
+        "robot": spec.name,
+        "spec": str(spec.path),
+        "library": library,
+        "samples": opts.samples,
+        "seed": opts.seed,
+        "sections": [s for s in SECTIONS if opts.runs(s)],
+        "versions": _versions(),
+    }
+    ev = None
+    if opts.runs("checks") or opts.runs("audit"):
+        t0 = time.perf_counter()
+        part, ev = run_checks_section(spec, lib, opts, console)
+        if opts.runs("checks"):
+            doc.update(part)
+            log(
+                f"{opts.samples} states checked in {part['checks_seconds']:.2f} s on "
+                f"{part['checks_mode']} ({part['throughput_states_per_s']:.0f} states/s); "
+                f"CasADi: {part['casadi']}"
+            )
+        else:
+            doc["stage_seconds"] = part["stage_seconds"]
+        timing["checks"] = time.perf_counter() - t0
+    if opts.runs("symbolic"):
+        t0 = time.perf_counter()
+        doc["symbolic"] = run_symbolic_section(spec, console)
+        timing["symbolic"] = time.perf_counter() - t0
+    if opts.runs("audit") and ev is not None:
+        t0 = time.perf_counter()
+        doc["audit"] = run_audit_section(ev, spec, opts, console)
+        timing["audit"] = time.perf_counter() - t0
+    if opts.runs("discrete"):
+        t0 = time.perf_counter()
+        doc["discrete"] = run_discrete_section(spec, lib, opts, console)
+        timing["discrete"] = time.perf_counter() - t0
+    if opts.runs("envelope"):
+        t0 = time.perf_counter()
+        doc["envelope"] = run_envelope_section(spec, lib, opts, out_dir, console)
+        timing["envelope"] = time.perf_counter() - t0
+    doc["failed"] = verdict(doc)
+    doc["passed"] = not doc["failed"]
+    timing["total"] = time.perf_counter() - t_start
+    doc["timing_s"] = timing
+    print_summary(doc, console)
+    return doc
+
+
+# ------------------------------------------------------------------------------ presentation
+def _g(x: object, fmt: str = ".2e") -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, float) and not math.isfinite(x):
+        return str(x)
+    return format(x, fmt) if isinstance(x, int | float) else str(x)
+
+
+def _cell(text: object) -> str:
+    """Text for a Markdown table cell (pipes escaped, one line)."""
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _ms(x: float | None) -> str:
+    return "-" if x is None else f"{x * 1e3:.3f} ms"
+
+
+def print_summary(doc: dict, console: Console) -> None:
+    """The report's tables on the console."""
+    if "checks" in doc:
+        t = Table(title=f"proof checks on {doc['samples']} states (compiled C vs reference)")
+        for col in ("check", "eq", "worst", "median", "tolerance", ""):
+            t.add_column(
+                col, justify="right" if col in ("worst", "median", "tolerance") else "left"
+            )
+        for name, c in doc["checks"].items():
+            t.add_row(
+                name,
+                c["equations"],
+                _g(c["worst"]),
+                _g(c["median"]),
+                _g(c["tolerance"], ".0e"),
+                "[green]ok[/green]" if c["passed"] else "[red]FAIL[/red]",
+            )
+        console.print(t)
+        diag = doc.get("closed_loop_diagnosis")
+        if diag:
+            console.print(
+                f"closed-loop residual by block: {diag['blocks']}; "
+                f"{diag['explanation'] or 'not explained by a single term of eq 31'}"
+            )
+    sym = doc.get("symbolic")
+    if sym and sym.get("results"):
+        t = Table(title="SymPy proofs (n = 2)")
+        for col in ("identity", "scope", ""):
+            t.add_column(col)
+        for r in sym["results"]:
+            t.add_row(
+                r["name"],
+                r["scope"].split(",")[0],
+                "[green]proven[/green]" if r["proven"] else "[red]NOT proven[/red]",
+            )
+        console.print(t)
+    elif sym:
+        console.print(f"SymPy proofs: {sym['status']}")
+    audit = doc.get("audit")
+    if audit:
+        t = Table(title="paper audit (residual of the paper's claim, read literally)")
+        for col in ("item", "eqs", "worst", "median", "claim"):
+            t.add_column(col, justify="right" if col in ("worst", "median") else "left")
+        for it in audit["items"]:
+            t.add_row(
+                it["name"],
+                it["equations"],
+                _g(it["worst"]),
+                _g(it["median"]),
+                "[green]holds[/green]" if it["holds"] else "[yellow]fails[/yellow]",
+            )
+        console.print(t)
+    disc = doc.get("discrete")
+    if disc:
+        t = Table(title=f"sampled data (period {disc['period_s'] * 1e3:g} ms, MuJoCo plant)")
+        for col in (
+            "law",
+            f"J decreases at {disc['period_s'] * 1e3:g} ms",
+            "largest stable",
+            "first unstable",
+            "steps with J up",
+            "energy injected / J0",
+        ):
+            t.add_column(col)
+        for law, v in disc["laws"].items():
+            eb = v["energy_balance_at_period"]
+            t.add_row(
+                law,
+                "yes" if v["stable_at_period"] else "[red]no[/red]",
+                _ms(v["largest_stable_period_s"]),
+                _ms(v["smallest_unstable_period_s"]),
+                f"{eb['fraction_steps_increasing']:.1%}",
+                f"{eb['injected'] / eb['J0']:.3g}",
+            )
+        console.print(t)
+    env = doc.get("envelope")
+    if env:
+        console.print(
+            f"robustness envelope: {env['converged']}/{env['runs']} runs converged "
+            f"({env['executor']}, {env['wall_s']:.1f} s); plot {env['plot']}"
+        )
+    if doc["passed"]:
+        console.print("[bold green]verify passed[/bold green]")
+    else:
+        console.print(f"[bold red]verify FAILED[/bold red]: {', '.join(doc['failed'])}")
+
+
+def write_json(doc: dict, path: Path) -> None:
+    """Write the document (NaN and infinities as null)."""
+
+    def clean(v: Any) -> Any:
+        if isinstance(v, float):
+            return v if math.isfinite(v) else None
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, list | tuple):
+            return [clean(x) for x in v]
+        if isinstance(v, np.generic):
+            return clean(v.item())
+        return v
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(clean(doc), indent=2) + "\n")
+
+
+def markdown_report(doc: dict) -> str:
+    """The design-review report: what was checked, how well, and where the paper is wrong."""
+    L: list[str] = []
+    verdict_line = "**PASSED**" if doc["passed"] else f"**FAILED**: {', '.join(doc['failed'])}"
+    L += [f"# phforce verify: {doc['robot']}", "", f"Verdict: {verdict_line}", ""]
+    L += [
+        f"- spec: `{doc['spec']}`",
+        f"- controller: `{doc['library']['path']}` ({doc['library']['source']})",
+        f"- samples: {doc['samples']} (seed {doc['seed']}); sections: "
+        + ", ".join(doc["sections"]),
+        "- versions: " + ", ".join(f"{k} {v}" for k, v in doc["versions"].items()),
+        "",
+    ]
+    if "checks" in doc:
+        L += [
+            "## Identities of the proof (compiled C)",
+            "",
+            "States: q uniform in the workspace, qdot ~ N(0, 1) rad/s, f uniform in f* +- s, "
+            "the environment's local stiffness log-uniform in 0.1-10x the spec's (fdot = "
+            "stiffness x rdot), sigma ~ N(0, s/2), d uniform in +-s/2 (s = max(1, |f*|)). "
+            "Residuals are relative unless the description says otherwise.",
+            "",
+            "| check | eqs | what | worst | median | tolerance | |",
+            "|---|---|---|---:|---:|---:|---|",
+        ]
+        for name, c in doc["checks"].items():
+            L.append(
+                f"| `{name}` | {c['equations']} | {_cell(c['description'])} | {_g(c['worst'])} | "
+                f"{_g(c['median'])} | {_g(c['tolerance'], '.0e')} | "
+                f"{'ok' if c['passed'] else '**FAIL**'} |"
+            )
+        L += ["", f"CasADi second opinion: {doc.get('casadi')}.", ""]
+        diag = doc.get("closed_loop_diagnosis")
+        if diag:
+            L += [
+                "Closed-loop residual by block (norm over all samples): "
+                + ", ".join(f"{k} {v:.3g}" for k, v in diag["blocks"].items())
+                + ". "
+                + (diag["explanation"] or "Not explained by a single term of eq 31."),
+                "",
+            ]
+    sym = doc.get("symbolic")
+    if sym is not None:
+        L += ["## SymPy proofs (n = 2)", ""]
+        if sym.get("results"):
+            L += ["| identity | scope | result |", "|---|---|---|"]
+            for r in sym["results"]:
+                L.append(
+                    f"| `{r['name']}` | {_cell(r['scope'])} | "
+                    + ("proven" if r["proven"] else "**not proven**: " + _cell(r["residual"][:120]))
+                    + " |"
+                )
+            L.append("")
+        else:
+            L += [str(sym.get("status")), ""]
+    audit = doc.get("audit")
+    if audit:
+        L += [
+            "## Paper audit",
+            "",
+            "Each claim of the paper is evaluated as printed on the same states; a residual above "
+            f"{_g(audit['items'][0]['tolerance'], '.0e')} means the printed form is wrong "
+            "(phforce implements the corrected form).",
+            "",
+            "| item | eqs | claim | measured | worst | median | verdict |",
+            "|---|---|---|---|---:|---:|---|",
+        ]
+        for it in audit["items"]:
+            L.append(
+                f"| `{it['name']}` | {it['equations']} | {_cell(it['claim'])} | "
+                f"{_cell(it['measured'])} | "
+                f"{_g(it['worst'])} | {_g(it['median'])} | "
+                f"{'holds' if it['holds'] else '**fails**'} |"
+            )
+        sab = audit.get("symbolic_appendix_b")
+        if isinstance(sab, list):
+            L += ["", "Exact (SymPy) check of Appendix B at a rational sample:", ""]
+            L += ["| item | result |", "|---|---|"]
+            for r in sab:
+                res = "holds exactly" if r["proven"] else "fails: " + _cell(r["residual"][:200])
+                L.append(f"| `{r['name']}` | {res} |")
+        elif sab:
+            L += ["", f"Exact check of Appendix B: {sab}."]
+        L.append("")
+    disc = doc.get("discrete")
+    if disc:
+        L += [
+            "## Sampled-data loop",
+            "",
+            f"Plant: {disc['plant']}. Controller: {disc['controller']}. Horizon "
+            f"{disc['horizon_s']:g} s, physics step <= {disc['max_physics_dt_s'] * 1e3:g} ms, "
+            f'bisection to {disc["bisection_rel_tol"]:.0%}. "J decreases": {disc["criterion"]}.',
+            "",
+            f"| law | J decreases at {disc['period_s'] * 1e3:g} ms | largest stable period | "
+            "first unstable | steps with J up | J_end / J0 | actual / predicted change | "
+            "energy injected / J0 |",
+            "|---|---|---:|---:|---:|---:|---:|---:|",
+        ]
+        for law, v in disc["laws"].items():
+            eb = v["energy_balance_at_period"]
+            ratio = eb["actual_change"] / eb["predicted_change"] if eb["predicted_change"] else 0
+            L.append(
+                f"| {law} | {'yes' if v['stable_at_period'] else '**no**'} | "
+                f"{_ms(v['largest_stable_period_s'])} | {_ms(v['smallest_unstable_period_s'])} | "
+                f"{eb['fraction_steps_increasing']:.1%} | {eb['J_end'] / eb['J0']:.3g} | "
+                f"{ratio:.3g} | {eb['injected'] / eb['J0']:.3g} |"
+            )
+        L.append("")
+    env = doc.get("envelope")
+    if env:
+        L += [
+            "## Robustness envelope",
+            "",
+            f"{env['converged']} of {env['runs']} runs converged (|f - f*| <= 1 % f* and "
+            f"|s - s*| <= 1 deg over the last second of {env['duration_s']:g} s; executor "
+            f"{env['executor']}, {env['wall_s']:.1f} s). Plot: `{env['plot']}`.",
+            "",
+            "| stiffness x | noise (N) | delay | d (N) | converged | final abs(f - f*) (N) | "
+            "final abs(s - s*) (deg) | note |",
+            "|---:|---:|---:|---:|---|---:|---:|---|",
+        ]
+        for r in env["rows"]:
+            L.append(
+                f"| {r['stiffness_factor']:g} | {r['noise_N']:g} | {r['delay_samples']} | "
+                f"{r['force_offset_N']:g} | {'yes' if r['converged'] else 'no'} | "
+                f"{_g(r['force_error_final_N'], '.3g')} | {_g(r['angle_error_final_deg'], '.3g')}"
+                f" | {'diverged' if r['diverged'] else ''}"
+                f"{'' if r['reachable'] else ' target out of reach'} |"
+            )
+        L.append("")
+    L += [
+        "## Timing",
+        "",
+        ", ".join(f"{k} {v:.1f} s" for k, v in doc["timing_s"].items()),
+        "",
+    ]
+    return "\n".join(L)
+
+
+def write_report(doc: dict, path: Path) -> None:
+    """Write the Markdown report."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(markdown_report(doc))
