@@ -1,0 +1,198 @@
+"""Step-time benchmark of the compiled controllers, for `phforce bench` (part "step").
+
+For each robot (default: ur5 and planar_elbow) it
+
+1. derives, emits and compiles the controller from its spec in a fresh folder, timing the three
+   stages (``<robot>.derive_emit_compile_s``; ``_derive_s``, ``_emit_s``, ``_compile_s``), and
+   records the generated C's size (``<robot>.c_bytes``: the .c and .h files) and the SX
+   instruction counts of the emitted functions (``<robot>.sx_instructions``);
+2. compiles ``benchmarks/step_timer.c`` (a C harness, clock_gettime) against the generated code
+   and the runtime, with the same compiler and -O2, and times, each call on its own, over states
+   drawn in the spec's workspace:
+   * ``<robot>.step_ns_median`` / ``_p99``: phf_step, the whole servo step (force-rate estimate,
+     the input and conditioning checks of phforce.h's "Safety", the robust law, the limits,
+     sigma);
+   * ``<robot>.law_ns_median`` / ``_p99``: phf_law, the robust law alone (eqs 27-34);
+   * ``<robot>.law_standard_ns_median``: phf_law_standard (eq 16);
+   * kernels-path robots also ``<robot>.k0_ns_median`` and ``<robot>.kda_ns_median`` (the
+     CasADi kernels alone) and the eigensolver's off-line convergence over the workspace
+     (``<robot>.jacobi_sweeps``, ``_sweeps_needed``, ``_worst_residual``);
+3. writes one flat JSON object (``--json FILE``), plus ``step.cpu``, ``step.loadavg`` (the machine
+   is shared: compare numbers from one run only) and ``step.cc``.
+
+The Pinocchio C++ baseline (``pinocchio.<robot>.crba_jacobians_ns_median``) is bench_pinocchio.py;
+``phforce bench`` merges both, so ratios come from one run.
+
+Usage: python benchmarks/bench_step.py [--robots ur5 planar_elbow] [--iterations N] [--json FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+HARNESS = HERE / "step_timer.c"
+
+# run from a checkout without installing: the repository root first on the path
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+from phforce.codegen.build import STRICT_FLAGS, compiler, runtime_sources  # noqa: E402
+from phforce.paths import runtime_dir  # noqa: E402
+from phforce.pipeline import build_robot  # noqa: E402
+from phforce.spec import RobotSpec, load_spec  # noqa: E402
+
+
+def write_states(spec: RobotSpec, path: Path, count: int = 1000, seed: int = 0) -> None:
+    """q uniform in the workspace, qdot ~ N(0, 1), f near f*, fdot ~ N(0, 5), sigma ~ N(0, 2)."""
+    rng = np.random.default_rng(seed)
+    n, m = spec.n, spec.m
+    rows = []
+    for _ in range(count):
+        q = rng.uniform(spec.q_min, spec.q_max)
+        v = np.concatenate(
+            [
+                q,
+                rng.normal(size=n),
+                np.array(spec.f_star) + rng.normal(0, 2, m),
+                rng.normal(0, 5, m),
+                rng.normal(0, 2, m),
+            ]
+        )
+        rows.append(" ".join(repr(float(x)) for x in v))
+    path.write_text(f"{n} {m} {count}\n" + "\n".join(rows) + "\n")
+
+
+def build_harness(spec: RobotSpec, gen_dir: Path, exe: Path, kernels: bool) -> None:
+    """Compile step_timer.c with the robot's generated C and the runtime (strict flags, -O2)."""
+    defs = [f"-DPHF_MODEL={spec.name}_model"]
+    if kernels:
+        defs.append(f"-DPHF_KERNELS={spec.name}_kernels")
+    cmd = [
+        compiler(),
+        *STRICT_FLAGS,
+        "-O2",
+        *defs,
+        "-I",
+        str(runtime_dir() / "include"),
+        "-I",
+        str(gen_dir),
+        str(HARNESS),
+        *map(str, sorted(gen_dir.glob("*.c"))),
+        *map(str, runtime_sources()),
+        "-o",
+        str(exe),
+        "-lm",
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise SystemExit(f"building the step harness failed:\n{proc.stderr.strip()}")
+
+
+def bench_robot(name: str, tmp: Path, iterations: int, warmup: int) -> dict[str, object]:
+    """Every figure of one robot (flat keys prefixed with its name)."""
+    spec = load_spec(name)
+    out = tmp / name
+    t0 = time.perf_counter()
+    result = build_robot(spec, out)
+    total = time.perf_counter() - t0
+    gen = result.gen_dir
+    kernels = spec.law == "kernels"
+    c_bytes = sum(p.stat().st_size for p in gen.iterdir() if p.suffix in (".c", ".h"))
+    doc: dict[str, object] = {
+        f"{name}.law_path": spec.law,
+        f"{name}.n": spec.n,
+        f"{name}.derive_emit_compile_s": round(total, 3),
+        f"{name}.derive_s": round(result.seconds.get("derive", 0.0), 3),
+        f"{name}.emit_s": round(result.seconds.get("emit", 0.0), 3),
+        f"{name}.compile_s": round(result.seconds.get("compile", 0.0), 3),
+        f"{name}.c_bytes": c_bytes,
+        f"{name}.sx_instructions": int(sum(result.emitted.instructions.values())),
+        f"{name}.sx_instructions_by_function": dict(result.emitted.instructions),
+    }
+    states = tmp / f"{name}_states.txt"
+    write_states(spec, states)
+    exe = tmp / f"{name}_step_timer"
+    build_harness(spec, gen, exe, kernels)
+    proc = subprocess.run(
+        [str(exe), str(states), str(iterations), str(warmup)], capture_output=True, text=True
+    )
+    if proc.returncode != 0:
+        raise SystemExit(f"{exe.name} failed: {proc.stderr.strip()}")
+    t = json.loads(proc.stdout)
+    for key, label in (("step", "step"), ("law", "law"), ("law_standard", "law_standard")):
+        doc[f"{name}.{label}_ns_median"] = t[key]["median_ns"]
+        doc[f"{name}.{label}_ns_p99"] = t[key]["p99_ns"]
+    doc[f"{name}.clock_overhead_ns"] = t["clock_overhead"]["median_ns"]
+    doc[f"{name}.timing_iterations"] = iterations
+    if kernels:
+        from phforce.kernels import check_jacobi_convergence
+
+        for key in ("k0", "kda"):
+            doc[f"{name}.{key}_ns_median"] = t[key]["median_ns"]
+        conv = check_jacobi_convergence(spec, result.library, samples=1000)
+        doc[f"{name}.jacobi_sweeps"] = conv.sweeps
+        doc[f"{name}.jacobi_sweeps_needed"] = conv.sweeps_needed
+        doc[f"{name}.jacobi_worst_residual"] = conv.worst_residual
+        doc[f"{name}.jacobi_tolerance"] = conv.tolerance
+        doc[f"{name}.jacobi_failures"] = conv.failures
+    return doc
+
+
+def _cpu() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark; print a summary; write --json."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--robots", nargs="*", default=["ur5", "planar_elbow"])
+    p.add_argument("--iterations", type=int, default=20000)
+    p.add_argument("--warmup", type=int, default=2000)
+    p.add_argument("--json", help="write the flat JSON object here")
+    args = p.parse_args(argv)
+    doc: dict[str, object] = {
+        "step.cpu": _cpu(),
+        "step.cores": os.cpu_count(),
+        "step.loadavg": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
+        "step.cc": shutil.which(compiler()) or compiler(),
+    }
+    with tempfile.TemporaryDirectory(prefix="phforce-bench-step-") as tmp:
+        for name in args.robots:
+            doc.update(bench_robot(name, Path(tmp), args.iterations, args.warmup))
+    for name in args.robots:
+        line = (
+            f"{name}: derive+emit+compile {doc[f'{name}.derive_emit_compile_s']:.1f} s, "
+            f"C {doc[f'{name}.c_bytes'] / 1000:.0f} kB, "
+            f"law {doc[f'{name}.law_ns_median'] / 1000:.2f} us (p99 "
+            f"{doc[f'{name}.law_ns_p99'] / 1000:.2f}), "
+            f"step {doc[f'{name}.step_ns_median'] / 1000:.2f}"
+            f" us (p99 {doc[f'{name}.step_ns_p99'] / 1000:.2f})"
+        )
+        print(line)
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(doc, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,140 @@
+"""Verification of the general-n (kernels) path at scale (a script, not a test: minutes).
+
+For each spec (default: the shipped ur5, the UR5 test spec tests/specs/ur5_pose.toml, and
+planar_elbow through the general path) it builds the controller in a temporary folder and reports:
+
+* ``c_vs_numpy``: the worst relative difference of the compiled laws (robust tau and sigma_dot,
+  standard tau) and terms (x, J, M, T, pi, C_skew, C_sym) against the NumPy/Pinocchio reference
+  over ``--states`` states in the spec's workspace (default 2000);
+* the proof checks of phforce.proofcheck.run_checks (skew, TT = A, xdot = T pi, KE, closed-loop
+  residual, max eig sym(Q), C vs NumPy) over ``--proof-states`` states (default 10000);
+* the eigensolver's off-line convergence over ``--states`` workspace samples.
+
+Usage: python benchmarks/verify_general.py [--specs ...] [--states N] [--proof-states N]
+       [--json FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+import numpy as np  # noqa: E402
+
+from phforce.binding import CController  # noqa: E402
+from phforce.kernels import check_jacobi_convergence  # noqa: E402
+from phforce.pipeline import build_robot  # noqa: E402
+from phforce.proofcheck import run_checks  # noqa: E402
+from phforce.reference import Reference  # noqa: E402
+from phforce.spec import ROBOTS_DIR, RobotSpec, load_spec  # noqa: E402
+
+
+def planar_kernels_spec(tmp: Path) -> Path:
+    """planar_elbow with [derive] law = "kernels"."""
+    shutil.copy(ROBOTS_DIR / "planar_elbow" / "planar_elbow.urdf", tmp / "planar_elbow.urdf")
+    text = (ROBOTS_DIR / "planar_elbow" / "planar_elbow.toml").read_text()
+    text = text.replace('name = "planar_elbow"', 'name = "planar_elbow_kernels"')
+    out = tmp / "planar_elbow_kernels.toml"
+    out.write_text(text + '\n[derive]\nlaw = "kernels"\n')
+    return out
+
+
+def c_vs_numpy(spec: RobotSpec, lib: Path, states: int, seed: int = 0) -> dict[str, float]:
+    ref = Reference(spec)
+    rob, std = CController(lib, spec.name, "robust"), CController(lib, spec.name, "standard")
+    params = np.array(spec.params_vector())
+    rng = np.random.default_rng(seed)
+    worst: dict[str, float] = {}
+
+    def rel(a: np.ndarray, b: np.ndarray) -> float:
+        return float(np.linalg.norm(a - b) / max(np.linalg.norm(b), 1e-300))
+
+    for _ in range(states):
+        q = rng.uniform(spec.q_min, spec.q_max)
+        qd = rng.normal(size=spec.n)
+        f = np.array(spec.f_star) + rng.normal(0, 3, spec.m)
+        fd, sg = rng.normal(0, 5, spec.m), rng.normal(0, 5, spec.m)
+        t = ref.terms(q, qd)
+        tau, sd = rob.law(q, qd, f, fd, sg)
+        tau_r, sd_r = ref.law_robust(q, qd, f, fd, sg, params, terms=t)
+        errs = {
+            "tau": rel(tau, tau_r),
+            "sigma_dot": rel(sd, sd_r),
+            "tau_standard": rel(std.law_standard(q, qd, f), ref.law_standard(q, qd, f, params)),
+        }
+        c = rob.terms(q, qd)
+        for k in ("x", "J", "M", "T", "pi", "C_skew", "C_sym"):
+            errs[k] = rel(c[k], getattr(t, k))
+        for k, v in errs.items():
+            worst[k] = max(worst.get(k, 0.0), v)
+    return worst
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the verification; print a summary; exit 1 if a check fails."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--specs", nargs="*")
+    p.add_argument("--states", type=int, default=2000)
+    p.add_argument("--proof-states", type=int, default=10000)
+    p.add_argument("--json")
+    args = p.parse_args(argv)
+    doc: dict[str, object] = {}
+    ok = True
+    with tempfile.TemporaryDirectory(prefix="phforce-verify-general-") as tmp_s:
+        tmp = Path(tmp_s)
+        specs = args.specs or [
+            "ur5",
+            str(REPO / "tests" / "specs" / "ur5_pose.toml"),
+            str(planar_kernels_spec(tmp)),
+        ]
+        for s in specs:
+            spec = load_spec(s)
+            t0 = time.perf_counter()
+            built = build_robot(spec, tmp / spec.name)
+            entry: dict[str, object] = {"law": spec.law, "build_s": time.perf_counter() - t0}
+            t0 = time.perf_counter()
+            worst = c_vs_numpy(spec, built.library, args.states)
+            entry["c_vs_numpy_states"] = args.states
+            entry["c_vs_numpy"] = worst
+            entry["c_vs_numpy_max"] = max(worst.values())
+            entry["c_vs_numpy_s"] = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            ctrl = CController(built.library, spec.name, "robust")
+            checks = run_checks(spec, ctrl, Reference(spec), samples=args.proof_states, seed=7)
+            entry["proof_checks"] = {k: c.as_dict() for k, c in checks.items()}
+            entry["proof_checks_s"] = time.perf_counter() - t0
+            conv = check_jacobi_convergence(spec, built.library, samples=args.states)
+            entry["jacobi"] = conv.as_dict()
+            passed = (
+                entry["c_vs_numpy_max"] <= 1e-8
+                and all(c.passed for c in checks.values())
+                and conv.passed
+            )
+            entry["passed"] = passed
+            ok &= passed
+            doc[spec.name] = entry
+            print(
+                f"{spec.name} ({spec.law}): c_vs_numpy {entry['c_vs_numpy_max']:.2e} over "
+                f"{args.states} states; proof checks over {args.proof_states}: "
+                + ", ".join(f"{k} {c.worst:.1e}" for k, c in checks.items())
+                + f"; jacobi {conv.sweeps} sweeps (needed {conv.sweeps_needed}, worst residual "
+                f"{conv.worst_residual:.1e}); {'PASS' if passed else 'FAIL'}",
+                flush=True,
+            )
+    if args.json:
+        Path(args.json).write_text(json.dumps(doc, indent=2) + "\n")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,214 @@
+"""Emit a kernels-path robot (``[derive] law = "kernels"``, any n): CasADi kernels plus wrappers.
+
+``<robot>_laws.c/.h`` hold the CasADi kernels k0, kda and jacobian (derive/general.py);
+``<robot>_model.c`` holds the ``phf_kernels`` descriptor (runtime/include/phforce_kernels.h) and
+four small wrappers with CasADi's signature around the runtime's general-n laws
+(``phf_kernels_law`` and friends), so that the ``phf_model`` descriptor -- and therefore the
+controller, phf_step, phf_law, phf_terms and the ctypes binding -- are the same for both paths.
+The descriptor is written with designated initialisers (independent of the field order).
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from pathlib import Path
+
+import casadi as cs
+
+from phforce.codegen import emit as base
+from phforce.derive.general import KernelDerivation
+from phforce.derive.law import PARAM_NAMES
+from phforce.spec import RobotSpec
+
+#: PHF_KERNELS_WORK of runtime/include/phforce_kernels.h (doubles of runtime scratch).
+KERNELS_WORK = 2048
+#: Size of the wrappers' local argument/result pointer arrays (law_general.c).
+KERNEL_PTRS = 8
+
+
+def _wrapper(name: str, what: str, n: int) -> str:
+    # the robust law is instantiated here for the compile-time n (phforce_kernels_law.h)
+    call = f"phf_kernels_law_i({n}, " if what == "law" else f"phf_kernels_{what}("
+    return (
+        f"static int {name}_{what}(const double **arg, double **res, phf_int *iw, double *w,\n"
+        f"    int mem) {{\n"
+        f"    (void)mem;\n"
+        f"    return {call}&{name}_kernels_desc, arg, res, iw, w);\n"
+        "}\n\n"
+    )
+
+
+#: unrolled inner loops in the compile-time-n instantiation of the law (GCC only)
+_UNROLL = (
+    "#if defined(__GNUC__) && !defined(__clang__)\n"
+    '#pragma GCC optimize("O3") /* the dense algebra of the law: vectorised (about -17 %) */\n'
+    '#define PHF_LA_UNROLL _Pragma("GCC unroll 8")\n'
+    "#endif\n"
+)
+
+
+def _model_c(
+    spec: RobotSpec, kd: KernelDerivation, funcs: dict[str, cs.Function], stamp: str
+) -> str:
+    name, n = spec.name, spec.n
+    for f in funcs.values():
+        if f.sz_arg() > KERNEL_PTRS or f.sz_res() > KERNEL_PTRS:
+            raise ValueError(f"{f.name()}: more than {KERNEL_PTRS} argument/result pointers")
+    kernel_w = max(funcs[k].sz_w() for k in ("k0", "kda"))
+    sz_arg = max(7, *(f.sz_arg() for f in funcs.values()))
+    sz_res = max(7, *(f.sz_res() for f in funcs.values()))
+    sz_iw = max(f.sz_iw() for f in funcs.values())
+    sz_w = max(kernel_w + KERNELS_WORK, funcs["jacobian"].sz_w())
+    params = ", ".join(base._c_double(v) for v in spec.params_vector())
+    n_params = len(spec.params_vector())
+    damping = ", ".join(
+        base._c_double(spec.damping[i][j]) for j in range(n) for i in range(n)
+    )  # column-major
+    return (
+        stamp
+        + _UNROLL
+        + '#include "phforce.h"\n#include "phforce_kernels_law.h"\n'
+        + f'#include "{name}_laws.h"\n\n'
+        + f"static const double {name}_default_params[{n_params}] = {{{params}}};\n\n"
+        + "/* joint damping B (column-major) */\n"
+        + f"static const double {name}_damping[{n * n}] = {{{damping}}};\n\n"
+        + f"static const phf_kernels {name}_kernels_desc = {{\n"
+        + f"    {n}, /* n */\n"
+        + f"    {spec.m}, /* m */\n"
+        + f"    {funcs['k0'].name()},\n"
+        + f"    {funcs['kda'].name()},\n"
+        + f"    {kernel_w}, /* sz_w of the kernels */\n"
+        + f"    {name}_damping,\n"
+        + f"    {kd.sweeps}, /* jacobi_sweeps */\n"
+        + f"    {base._c_double(kd.tol)}, /* jacobi_tol */\n"
+        + f"    {base._c_double(kd.cond_max)} /* cond_A_max */\n"
+        + "};\n\n"
+        + "".join(_wrapper(name, w, n) for w in ("law", "law_standard", "terms", "energy"))
+        + base._safety_c(spec)
+        + f"static const phf_model {name}_model_desc = {{\n"
+        + f'    .name = "{name}",\n'
+        + f"    .n = {n},\n"
+        + f"    .m = {spec.m},\n"
+        + f"    .n_params = {n_params},\n"
+        + f"    .law = {name}_law,\n"
+        + f"    .law_standard = {name}_law_standard,\n"
+        + f"    .terms = {name}_terms,\n"
+        + f"    .sz_arg = {sz_arg},\n"
+        + f"    .sz_res = {sz_res},\n"
+        + f"    .sz_iw = {sz_iw},\n"
+        + f"    .sz_w = {sz_w}, /* kernels' work + PHF_KERNELS_WORK */\n"
+        + f"    .default_params = {name}_default_params,\n"
+        + f"    .period_s = {base._c_double(spec.period_s)},\n"
+        + f"    .fdot_cutoff_hz = {base._c_double(spec.fdot_cutoff_hz)},\n"
+        + f"    .jacobian = {funcs['jacobian'].name()},\n"
+        + f"    .energy = {name}_energy,\n"
+        + f"    .limits = &{name}_limits,\n"
+        + f"    .monitor = &{name}_monitor\n"
+        + "};\n\n"
+        + f"const phf_model *{name}_model(void) {{ return &{name}_model_desc; }}\n\n"
+        + f"const phf_kernels *{name}_kernels(void) {{ return &{name}_kernels_desc; }}\n"
+    )
+
+
+def _model_h(spec: RobotSpec, stamp: str) -> str:
+    text = base._model_h(spec, stamp)
+    decl = f"const phf_model *{spec.name}_model(void);\n"
+    extra = (
+        decl
+        + "\n/** Its general-n kernels (phforce_kernels.h), for checks and benchmarks. */\n"
+        + f"const phf_kernels *{spec.name}_kernels(void);\n"
+    )
+    text = text.replace(decl, extra)
+    return text.replace(
+        '#include "phforce.h"\n', '#include "phforce.h"\n#include "phforce_kernels.h"\n'
+    )
+
+
+def task_manifest(spec: RobotSpec) -> dict[str, object]:
+    """The task layout: x's entries by name (r first), and where each sits in the natural order."""
+    t = spec.task
+    return {
+        "type": t.kind,
+        "frame": t.frame or spec.base_frame,
+        "natural": list(t.coordinates),
+        "x": list(t.names),
+        "r": list(t.constrained),
+        "s": list(t.free),
+        "x_from_natural": list(t.order),
+        "note": "x = [r; s]: x[i] is natural coordinate x_from_natural[i] (constrained first)",
+    }
+
+
+def emit_kernels(spec: RobotSpec, kd: KernelDerivation, out_dir: Path) -> base.EmitResult:
+    """Write the kernels-path C of ``spec`` into ``out_dir`` (created; phforce files replaced)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    funcs = kd.functions()
+    name = spec.name
+    ops = {k: f.n_instructions() for k, f in funcs.items()}
+    digest = spec.digest()
+    stamp = base.STAMP.format(
+        name=name, digest=digest, ops=", ".join(f"{k} {v}" for k, v in ops.items())
+    )
+    gen = cs.CodeGenerator(
+        f"{name}_laws.c",
+        {"with_header": True, "casadi_int": "long long int", "casadi_real": "double"},
+    )
+    for f in funcs.values():
+        gen.add(f)
+    with tempfile.TemporaryDirectory() as tmp:
+        gen.generate(str(Path(tmp)) + "/")
+        texts = {
+            f"{name}_laws.c": (Path(tmp) / f"{name}_laws.c").read_text(),
+            f"{name}_laws.h": (Path(tmp) / f"{name}_laws.h").read_text(),
+        }
+    files = {
+        f"{name}_laws.c": stamp + base.UNUSED_PRAGMA + texts[f"{name}_laws.c"],
+        f"{name}_laws.h": stamp + texts[f"{name}_laws.h"],
+        f"{name}_model.c": _model_c(spec, kd, funcs, stamp),
+        f"{name}_model.h": _model_h(spec, stamp),
+    }
+    manifest = {
+        "robot": name,
+        "generator": "phforce",
+        "law": "kernels",
+        "spec_sha256": digest,
+        "libraries": base.library_versions(),
+        "n": spec.n,
+        "m": spec.m,
+        "task": task_manifest(spec),
+        "gravity_compensation": spec.gravity_compensation,
+        "gravity": list(spec.gravity),
+        "params": [
+            *PARAM_NAMES,
+            *[f"f_star[{c}]" for c in spec.task.constrained],
+            *[f"s_star[{c}]" for c in spec.task.free],
+        ],
+        "default_params": spec.params_vector(),
+        "kernels": {
+            "jacobi_sweeps": kd.sweeps,
+            "jacobi_tol": kd.tol,
+            "cond_A_max": kd.cond_max,
+            "runtime_work_doubles": KERNELS_WORK,
+            "runtime": "runtime/src/law_general.c",
+        },
+        "functions": {k: base._layout(f) for k, f in funcs.items()},
+        "entry_point": f"const phf_model *{name}_model(void)",
+        "safety": base._safety_manifest(spec),
+        "files": sorted([*files, "spec.json"]),
+    }
+    files["manifest.json"] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
+    files["spec.json"] = json.dumps(dict(spec.raw), indent=2, sort_keys=True) + "\n"
+    written = []
+    for fname, text in sorted(files.items()):
+        path = out_dir / fname
+        path.write_text(text)
+        written.append(path)
+    return base.EmitResult(out_dir=out_dir, files=tuple(written), instructions=ops)
+
+
+def emit_any(spec: RobotSpec, derivation: object, out_dir: Path) -> base.EmitResult:
+    """Emit either path: kernels (KernelDerivation) or the closed form (derive/law.Derivation)."""
+    if isinstance(derivation, KernelDerivation):
+        return emit_kernels(spec, derivation, out_dir)
+    return base.emit_robot(spec, derivation, out_dir)  # type: ignore[arg-type]

@@ -1,0 +1,122 @@
+"""The general-n derivation: compact CasADi kernels, with the matrix functions left to the runtime.
+
+For n > 2 the closed-form square root of derive/law.py does not exist, and unrolling an iterative
+one in SX (with AD through it) gives hundreds of thousands of instructions. Instead only the
+rigid-body model and its derivatives are emitted, and the C runtime (runtime/src/law_general.c)
+does Cholesky, the eigendecomposition of A, T = sqrt(A), and C(x, pi) w through the Sylvester
+identity (see docs/design-general-n.md and runtime/include/phforce_kernels.h):
+
+  k0(q) -> (x, J, M, g)
+  kda(q, u, GJ, GM) -> (dJ[u], dM[u], grad_q(<GJ, J> + <GM, M>))
+
+``kda`` fuses the forward directional derivative (cs.jtimes) and the reverse-mode gradient of a
+scalar (cs.gradient) in one function, so that CasADi shares the primal computation of both.
+``jacobian(q) -> J`` is emitted as well for the runtime's conditioning check (phf_step).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as cs
+
+from phforce.derive.model import RigidBodyModel, build_rigid_body_model
+from phforce.derive.task import task_coordinates
+from phforce.spec import RobotSpec
+
+#: Largest accepted relative off-diagonal residual max |a_pq| / sqrt(a_pp a_qq) of the runtime
+#: eigensolver. Measured (3000 random SPD 6 x 6, cond up to 1e7, near-degenerate pairs): once the
+#: residual is below 1e-10 the error of T and T^-1 is at most 2.3 x the residual plus the
+#: conditioning's own round-off (which eigh shares), so 1e-10 costs no accuracy.
+JACOBI_TOL = 1e-10
+
+
+#: Largest accepted cond(A) = l_max / l_min: beyond it J is so near singular that T^-1 and J^-1
+#: lose more than about 6 digits, and the runtime reports an error instead of a torque. UR5's A
+#: reaches about 1e3 in its workspace and 1e5 over its joint range (method notes).
+COND_A_MAX = 1e10
+
+
+def default_sweeps(n: int) -> int:
+    """Fixed cyclic Jacobi sweep count (round-robin order) for an n x n A: max(4, n).
+
+    Sized off-line for badly conditioned A (docs/design-general-n.md): worst residual over random
+    SPD matrices with cond(A) = 1e6 and 1e10 (300 each) and clustered spectra, n = 3: 1e-43
+    after 4 sweeps; n = 6: < 1e-16 after 6 (1.1e-17 over 3000 more with cond up to 1e7 and
+    near-degenerate pairs; 5 sweeps leave up to 6e-4); n = 8: < 1e-35 after 8. UR5's A over its
+    workspace needs 5 (1e-10 after 4, 8e-30 after 5). A state that needs more is reported at run
+    time (PHF_KERNELS_EEIG, so phf_step's PHF_ERR_EVAL), never used silently.
+    """
+    return max(4, n)
+
+
+@dataclass
+class KernelDerivation:
+    """The kernels of one robot spec (and the symbols they are built from)."""
+
+    spec: RobotSpec
+    rb: RigidBodyModel
+    q: cs.SX
+    x: cs.SX
+    J: cs.SX
+    M: cs.SX
+    g: cs.SX
+    sweeps: int
+    tol: float = JACOBI_TOL
+    cond_max: float = COND_A_MAX
+    variant: str = "exact"
+
+    def functions(self) -> dict[str, cs.Function]:
+        """The CasADi functions emitted as C, named ``<robot>_<what>``."""
+        name, n = self.spec.name, self.spec.n
+        q = self.q
+        u = cs.SX.sym("u", n)
+        gj = cs.SX.sym("GJ", n, n)
+        gm = cs.SX.sym("GM", n, n)
+        dj = cs.jtimes(self.J, q, u)
+        dm = cs.jtimes(self.M, q, u)
+        scalar = cs.sum1(cs.sum2(gj * self.J)) + cs.sum1(cs.sum2(gm * self.M))
+        grad = cs.gradient(scalar, q)
+        opts = {"cse": True}
+        d = cs.densify  # the runtime reads dense column-major outputs (no structural zeros)
+        k0 = cs.Function(
+            f"{name}_k0",
+            [q],
+            [d(self.x), d(self.J), d(self.M), d(self.g)],
+            ["q"],
+            ["x", "J", "M", "g"],
+            opts,
+        )
+        kda = cs.Function(
+            f"{name}_kda",
+            [q, u, gj, gm],
+            [d(dj), d(dm), d(grad)],
+            ["q", "u", "GJ", "GM"],
+            ["dJ_u", "dM_u", "grad"],
+            opts,
+        )
+        jac = cs.Function(f"{name}_jacobian", [q], [d(self.J)], ["q"], ["J"], opts)
+        return {"k0": k0, "kda": kda, "jacobian": jac}
+
+
+def derive_kernels(spec: RobotSpec, rb: RigidBodyModel | None = None) -> KernelDerivation:
+    """The kernels of ``spec`` (any n; J must be square, which the spec loader enforces)."""
+    rb = rb if rb is not None else build_rigid_body_model(spec)
+    x = task_coordinates(spec.task, rb.tool, rb.rotation)
+    J = cs.jacobian(x, rb.q)
+    g = rb.gravity if rb.gravity is not None else cs.SX.zeros(spec.n)
+    sweeps = spec.jacobi_sweeps or default_sweeps(spec.n)
+    return KernelDerivation(spec=spec, rb=rb, q=rb.q, x=x, J=J, M=rb.M, g=g, sweeps=sweeps)
+
+
+def derive_any(spec: RobotSpec, rb: RigidBodyModel | None = None, **kwargs: object) -> object:
+    """The derivation ``spec``'s ``[derive] law`` asks for: closed form (n = 2) or kernels."""
+    if spec.law == "kernels":
+        if kwargs.get("variant", "exact") != "exact":
+            from phforce.errors import PhforceError
+
+            raise PhforceError("law variants exist only for the closed-form path (n = 2)")
+        return derive_kernels(spec, rb)
+    from phforce.derive.law import derive
+
+    return derive(spec, rb, **kwargs)  # type: ignore[arg-type]

@@ -1,0 +1,85 @@
+"""``phforce bench``: run the benchmark scripts in ``benchmarks/`` and merge their JSON.
+
+Each part is a script ``benchmarks/bench_<part>.py`` that accepts ``--json FILE`` and writes one
+flat JSON object (dotted keys such as ``ur5.step_ns_median`` or
+``pinocchio.ur5.crba_jacobians_ns_median``). The parts run one after another as subprocesses of
+the same Python (so that timings do not share a process) and their objects are merged into one
+document, with ``bench.parts`` (which ran), ``bench.missing`` (scripts not present) and
+``bench.wall_s``. A part that fails makes the command fail (exit 1) after the others ran.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from phforce.errors import CheckFailed, PhforceError
+from phforce.paths import REPO_ROOT
+
+#: The parts, in the order they run: the phforce step time first, then the Pinocchio baseline.
+PARTS = ("step", "pinocchio")
+
+
+def bench_dir() -> Path:
+    """The repository's benchmarks/ folder."""
+    d = REPO_ROOT / "benchmarks"
+    if not d.is_dir():
+        raise PhforceError(f"no benchmarks/ folder at {d}: run phforce from a source checkout")
+    return d
+
+
+def run_bench(
+    parts: list[str] | None = None,
+    json_path: Path | None = None,
+    extra: dict[str, list[str]] | None = None,
+    log: Callable[[str], None] = lambda _msg: None,
+) -> dict[str, object]:
+    """Run the named parts (default: every part whose script exists); return the merged JSON.
+
+    ``extra`` maps a part to additional command-line arguments for its script.
+    """
+    chosen = parts or list(PARTS)
+    unknown = [p for p in chosen if p not in PARTS]
+    if unknown:
+        raise PhforceError(f"unknown bench part(s) {unknown}; known: {', '.join(PARTS)}")
+    doc: dict[str, object] = {}
+    ran, missing, failed = [], [], []
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="phforce-bench-") as tmp:
+        for part in chosen:
+            script = bench_dir() / f"bench_{part}.py"
+            if not script.is_file():
+                missing.append(script.name)
+                log(f"{script.name}: not present, skipped")
+                continue
+            out = Path(tmp) / f"{part}.json"
+            cmd = [sys.executable, str(script), "--json", str(out), *(extra or {}).get(part, [])]
+            log(f"running {script.name}")
+            t_part = time.perf_counter()
+            proc = subprocess.run(cmd, capture_output=True, text=True, cwd=REPO_ROOT)
+            if proc.returncode != 0 or not out.is_file():
+                tail = "\n".join((proc.stderr or proc.stdout).strip().splitlines()[-10:])
+                failed.append(f"{script.name} (exit {proc.returncode}): {tail}")
+                log(f"{script.name} failed (exit {proc.returncode})")
+                continue
+            part_doc = json.loads(out.read_text())
+            if not isinstance(part_doc, dict):
+                failed.append(f"{script.name}: its JSON is not an object")
+                continue
+            doc.update(part_doc)
+            ran.append(part)
+            log(f"{script.name}: {len(part_doc)} keys in {time.perf_counter() - t_part:.1f} s")
+    doc["bench.parts"] = ran
+    doc["bench.missing"] = missing
+    doc["bench.wall_s"] = round(time.perf_counter() - t0, 2)
+    if json_path is not None:
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        json_path.write_text(json.dumps(doc, indent=2) + "\n")
+    if failed:
+        raise CheckFailed("benchmark part(s) failed:\n" + "\n".join(failed))
+    return doc

@@ -1,0 +1,88 @@
+/*
+ * phforce runtime: the general-n law (any non-redundant arm). ABI between generated code and the
+ * runtime; a servo loop does not need this header (it uses phforce.h and <robot>_model()).
+ *
+ * For a robot derived with `[derive] law = "kernels"` (the default for n != 2) phforce emits only
+ * compact CasADi kernels of the rigid-body model and its derivatives:
+ *
+ *   k0(q) -> (x, J, M, g)                   task coordinates, J = dx/dq, mass matrix, gravity torque
+ *   kda(q, u, GJ, GM) -> (dJ[u], dM[u], r)   forward directional derivatives along u, and the
+ *                                             reverse-mode gradient r = grad_q(<GJ, J> + <GM, M>)
+ *
+ * and the runtime (law_general.c) does the matrix functions: Cholesky of M, W = M^-1 J', A = J W,
+ * a cyclic Jacobi eigendecomposition A = V diag(l) V' with a fixed sweep count, T = V sqrt(l) V',
+ * T^-1, and C(x, pi) w for w = kpi dU/dx' without forming dT/dq (Sylvester identity in A's
+ * eigenbasis; see docs/design-general-n.md). The generated <robot>_model.c wraps these entry
+ * points in functions with CasADi's signature, so phf_model and the controller are unchanged.
+ *
+ * Work: a wrapper uses its real work `w` as [kernels' work (sz_w doubles) | runtime scratch
+ * (PHF_KERNELS_WORK doubles)]; the generated descriptor's sz_w covers both.
+ *
+ * Return codes of the entry points (nonzero = failure; phf_step then writes its safe torque):
+ * PHF_KERNELS_OK, or one of PHF_KERNELS_E*.
+ */
+#ifndef PHFORCE_KERNELS_H
+#define PHFORCE_KERNELS_H
+
+#include "phforce.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/** Doubles of runtime scratch a kernels-path function needs after the kernels' own work. */
+#define PHF_KERNELS_WORK 2048
+
+/** Return codes of the phf_kernels_* entry points. */
+#define PHF_KERNELS_OK 0
+#define PHF_KERNELS_EKERNEL 1 /**< a CasADi kernel reported an error */
+#define PHF_KERNELS_EMASS 2   /**< M(q) is not positive definite (or not finite) */
+#define PHF_KERNELS_EJAC 3    /**< J(q) is singular (or not finite) */
+#define PHF_KERNELS_EEIG 4    /**< A = J M^-1 J' not positive definite, cond(A) above the
+                                   model's cond_A_max (J near singular), or the eigensolver's
+                                   relative off-diagonal residual above the model's tolerance */
+#define PHF_KERNELS_EARG 5    /**< a required argument is NULL */
+
+/** A kernels-path robot: filled by generated code; read-only. */
+typedef struct {
+    int n;                 /**< joints = task coordinates */
+    int m;                 /**< constrained task coordinates r (the first m entries of x) */
+    phf_casadi_fn k0;      /**< k0(q) -> (x, J, M, g) */
+    phf_casadi_fn kda;     /**< kda(q, u, GJ, GM) -> (dJ[u], dM[u], grad_q(<GJ,J> + <GM,M>)) */
+    size_t sz_w;           /**< real work of the kernels; the runtime scratch follows it */
+    const double *damping; /**< B, n x n column-major */
+    int jacobi_sweeps;     /**< fixed number of cyclic Jacobi sweeps */
+    double jacobi_tol;     /**< largest accepted relative off-diagonal residual */
+    double cond_A_max;     /**< largest accepted cond(A) = l_max / l_min (near-singular J) */
+} phf_kernels;
+
+/** Robust law, CasADi signature of phf_model.law: (q, qdot, f, fdot, sigma, params) -> (tau, sigma_dot). */
+int phf_kernels_law(const phf_kernels *k, const double **arg, double **res, phf_int *iw, double *w);
+
+/** Standard law, signature of phf_model.law_standard: (q, qdot, f, params) -> tau. */
+int phf_kernels_law_standard(const phf_kernels *k, const double **arg, double **res, phf_int *iw,
+                             double *w);
+
+/** Terms, signature of phf_model.terms: (q, qdot) -> (x, J, M, T, pi, C_skew, C_sym). */
+int phf_kernels_terms(const phf_kernels *k, const double **arg, double **res, phf_int *iw,
+                      double *w);
+
+/**
+ * Closed-loop energy, signature of phf_model.energy (derive/monitor.py):
+ * (q, qdot, f, sigma, params, k_hat, d_hat) -> (Jcl, parts (3), y (n)).
+ */
+int phf_kernels_energy(const phf_kernels *k, const double **arg, double **res, phf_int *iw,
+                       double *w);
+
+/**
+ * The eigensolver's relative off-diagonal residual at q (for the off-line convergence check):
+ * writes it to *residual; returns a PHF_KERNELS_* code (EEIG is not raised here).
+ */
+int phf_kernels_residual(const phf_kernels *k, const double *q, phf_int *iw, double *w,
+                         double *residual);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* PHFORCE_KERNELS_H */

@@ -1,0 +1,250 @@
+/*
+ * phforce runtime: the general-n robust law as inline functions of n (internal). Included by
+ * runtime/src/law_general.c (run-time n) and by generated kernels-path <robot>_model.c files,
+ * which instantiate phf_kernels_law_i() for their compile-time n (unrolled loops).
+ *
+ * Notation (method notes; column-major n x n matrices): W = M^-1 J', A = J W = V diag(l) V',
+ * s = sqrt(l), T = V diag(s) V', y = J^-T p, pi = T y, D = dpi/dq at fixed p, S(X) = T X + X T,
+ * Z = W V, and a tilde for coordinates in A's eigenbasis (y~ = V' y). Then
+ *   D u    = dT[u] y - T J^-T dJ[u]' y,   dT[u] y = V [(V' dA[u] V) o H] y~,  H_ik = 1/(s_i + s_k),
+ *            V' dA[u] V = V' dJ[u] Z + (V' dJ[u] Z)' - Z' dM[u] Z
+ *   D' w   = grad_q(<GJ, J> + <GM, M>),  GJ = 2 V X~ Z' - y u',  GM = -Z X~ Z',
+ *            X~ = V' S^-1(sym(w y')) V = sym(w~ y~') o H,  u = J^-1 T w
+ *   C(x, pi) w = C_skew w + C_sym w = T J^-T (D' w + B u) - D u          (eqs 7, 8)
+ * so the robust law costs one k0 and one kda evaluation (forward and reverse mode fused) plus
+ * O(n^3) dense algebra.
+ */
+#ifndef PHFORCE_KERNELS_LAW_H
+#define PHFORCE_KERNELS_LAW_H
+
+#include <math.h>
+#include <string.h>
+
+#include "phforce_kernels.h"
+#include "phforce_linalg.h"
+
+#define PHF_KN PHF_MAX_N
+#define PHF_KNN (PHF_MAX_N * PHF_MAX_N)
+
+/* runtime scratch, placed in the caller's real work after the kernels' own work */
+typedef struct {
+    double x[PHF_KN], J[PHF_KNN], M[PHF_KNN], g[PHF_KN];
+    double L[PHF_KNN], W[PHF_KNN], A[PHF_KNN], V[PHF_KNN], Z[PHF_KNN], lam[PHF_KN], s[PHF_KN], is[PHF_KN], rl[PHF_KN], ru[PHF_KN], H[PHF_KNN], T[PHF_KNN], LU[PHF_KNN];
+    double p[PHF_KN], y[PHF_KN], yt[PHF_KN], pi[PHF_KN], xdot[PHF_KN], du[PHF_KN], w[PHF_KN], wt[PHF_KN], tw[PHF_KN], u[PHF_KN];
+    double b1[PHF_KN], b2[PHF_KN], b3[PHF_KN], cw[PHF_KN], dtw[PHF_KN], e[PHF_KN];
+    double Xt[PHF_KNN], P[PHF_KNN], GJ[PHF_KNN], GM[PHF_KNN], dJ[PHF_KNN], dM[PHF_KNN], R1[PHF_KNN], R2[PHF_KNN], R3[PHF_KNN], D[PHF_KNN];
+    int piv[PHF_KN];
+} phf_kernels_ws;
+
+/* compile-time check: the scratch fits PHF_KERNELS_WORK doubles */
+typedef char phf_kernels_ws_fits[(sizeof(phf_kernels_ws) <= PHF_KERNELS_WORK * sizeof(double)) ? 1 : -1];
+
+PHF_LA_INLINE phf_kernels_ws *phf_kernels_scratch(const phf_kernels *k, double *w) { return (phf_kernels_ws *)(void *)(w + k->sz_w); }
+
+PHF_LA_INLINE int phf_kernels_eval_k0(const phf_kernels *k, const double *q, phf_int *iw, double *w, phf_kernels_ws *s) {
+    const double *arg[8];
+    double *res[8];
+    arg[0] = q;
+    res[0] = s->x;
+    res[1] = s->J;
+    res[2] = s->M;
+    res[3] = s->g;
+    return k->k0(arg, res, iw, w, 0) == 0 ? PHF_KERNELS_OK : PHF_KERNELS_EKERNEL;
+}
+
+PHF_LA_INLINE int phf_kernels_eval_kda(const phf_kernels *k, const double *q, const double *u, const double *gj,
+                    const double *gm, phf_int *iw, double *w, phf_kernels_ws *s) {
+    const double *arg[8];
+    double *res[8];
+    arg[0] = q;
+    arg[1] = u;
+    arg[2] = gj;
+    arg[3] = gm;
+    res[0] = s->dJ;
+    res[1] = s->dM;
+    res[2] = s->dtw;
+    return k->kda(arg, res, iw, w, 0) == 0 ? PHF_KERNELS_OK : PHF_KERNELS_EKERNEL;
+}
+
+/*
+ * k0 at q, then L = chol(M), W = M^-1 J', A = J W = V diag(l) V' (fixed sweeps), s, 1/s, Z = W V
+ * and the LU factors of J. *residual gets the eigensolver's relative off-diagonal residual; with
+ * check != 0 a residual above the model's tolerance is an error.
+ */
+PHF_LA_INLINE int phf_kernels_factor_i(const int n, const phf_kernels *k, const double *q, phf_int *iw,
+                           double *w, phf_kernels_ws *s, int check, double *residual) {
+    int i, j, st;
+    double res;
+    st = phf_kernels_eval_k0(k, q, iw, w, s);
+    if (st != PHF_KERNELS_OK) return st;
+    if (phf_la_chol_i(n, s->M, s->L, s->rl) != 0) return PHF_KERNELS_EMASS;
+    phf_la_chol_solve_right_i(n, s->L, s->rl, s->J, s->R1); /* W' = J M^-1 */
+    for (j = 0; j < n; ++j)
+        for (i = 0; i < n; ++i) s->W[i + j * n] = s->R1[j + i * n];
+    for (j = 0; j < n; ++j) /* A = J W, symmetric: the upper triangle, mirrored */
+        for (i = 0; i <= j; ++i) {
+            double acc = 0.0;
+            int r;
+            for (r = 0; r < n; ++r) acc += s->J[i + r * n] * s->W[r + j * n];
+            s->A[i + j * n] = acc;
+            s->A[j + i * n] = acc;
+        }
+    phf_la_jacobi_i(n, s->A, s->V, s->lam, k->jacobi_sweeps);
+    for (i = 0; i < n; ++i) {
+        s->s[i] = sqrt(s->lam[i]);
+        s->is[i] = 1.0 / s->s[i];
+    }
+    res = phf_la_offdiag_i(n, s->A, s->lam, s->is);
+    {
+        double lmin = s->lam[0], lmax = s->lam[0];
+        for (i = 1; i < n; ++i) {
+            lmin = s->lam[i] < lmin ? s->lam[i] : lmin;
+            lmax = s->lam[i] > lmax ? s->lam[i] : lmax;
+        }
+        if (!(lmax <= k->cond_A_max * lmin)) res = INFINITY; /* near-singular J: refuse */
+    }
+    for (j = 0; j < n; ++j) /* H_ij = 1 / (s_i + s_j): the Sylvester operator in A's eigenbasis */
+        for (i = 0; i <= j; ++i) s->H[i + j * n] = s->H[j + i * n] = 1.0 / (s->s[i] + s->s[j]);
+    if (residual != NULL) *residual = res;
+    if (!isfinite(res) || (check && !(res <= k->jacobi_tol))) return PHF_KERNELS_EEIG;
+    phf_la_mm_nn_i(n, s->W, s->V, s->Z);
+    if (phf_la_lu_i(n, s->J, s->LU, s->piv, s->ru) != 0) return PHF_KERNELS_EJAC;
+    return PHF_KERNELS_OK;
+}
+
+/* out = T v = V diag(s) V' v (and with d = s->is: T^-1 v) */
+PHF_LA_INLINE void phf_kernels_apply_sym_i(const int n, const phf_kernels_ws *s, const double *d, const double *v,
+                               double *out, double *tmp) {
+    phf_la_vdvt_mv_i(n, s->V, d, v, out, tmp);
+}
+
+/* p = M qdot, y = J^-T p, y~ = V' y, pi = T y = V (s o y~) */
+PHF_LA_INLINE void phf_kernels_momenta_i(const int n, const double *qdot, phf_kernels_ws *s) {
+    int i;
+    phf_la_mv_n_i(n, s->M, qdot, s->p);
+    memcpy(s->y, s->p, (size_t)n * sizeof(double));
+    phf_la_lu_solve_t_i(n, s->LU, s->piv, s->ru, s->y);
+    phf_la_mv_t_i(n, s->V, s->y, s->yt);
+    for (i = 0; i < n; ++i) s->b1[i] = s->s[i] * s->yt[i];
+    phf_la_mv_n_i(n, s->V, s->b1, s->pi);
+}
+
+/* out = D u = dT[u] y - T J^-T dJ[u]' y from dJ[u], dM[u] in s->dJ, s->dM (needs momenta_i) */
+PHF_LA_INLINE void phf_kernels_d_times_i(const int n, phf_kernels_ws *s, double *out) {
+    int i, j;
+    /* e = [(V' dA V) o H] y~ with V' dA V = R2 + R2' - Z' dM Z, R2 = V' dJ Z */
+    phf_la_mm_nn_i(n, s->dJ, s->Z, s->R1);
+    phf_la_mm_tn_i(n, s->V, s->R1, s->R2);
+    phf_la_mm_nn_i(n, s->dM, s->Z, s->R1);
+    phf_la_mm_tn_i(n, s->Z, s->R1, s->R3);
+    for (i = 0; i < n; ++i) {
+        double acc = 0.0;
+        for (j = 0; j < n; ++j) {
+            double da = s->R2[i + j * n] + s->R2[j + i * n] - s->R3[i + j * n];
+            acc += da * s->H[i + j * n] * s->yt[j];
+        }
+        s->e[i] = acc;
+    }
+    phf_la_mv_n_i(n, s->V, s->e, out); /* dT[u] y */
+    phf_la_mv_t_i(n, s->dJ, s->y, s->b1); /* dJ' y */
+    phf_la_lu_solve_t_i(n, s->LU, s->piv, s->ru, s->b1);
+    phf_kernels_apply_sym_i(n, s, s->s, s->b1, s->b2, s->b3);
+    for (i = 0; i < n; ++i) out[i] -= s->b2[i];
+}
+
+/*
+ * s->cw = C(x, pi) w for the w in s->w (needs factor_i and momenta_i): one kda call, forward
+ * along u = J^-1 T w, reverse with the seeds GJ, GM of D' w.
+ */
+PHF_LA_INLINE int phf_kernels_c_times_i(const int n, const phf_kernels *k, const double *q, phf_int *iw,
+                            double *w, phf_kernels_ws *s) {
+    int i, j, st;
+    phf_la_mv_t_i(n, s->V, s->w, s->wt);
+    for (i = 0; i < n; ++i) s->b1[i] = s->s[i] * s->wt[i];
+    phf_la_mv_n_i(n, s->V, s->b1, s->tw); /* T w */
+    memcpy(s->u, s->tw, (size_t)n * sizeof(double));
+    phf_la_lu_solve_i(n, s->LU, s->piv, s->ru, s->u); /* u = J^-1 T w */
+    for (j = 0; j < n; ++j) /* X~ = sym(w~ y~') o H */
+        for (i = 0; i < n; ++i)
+            s->Xt[i + j * n] =
+                0.5 * (s->wt[i] * s->yt[j] + s->yt[i] * s->wt[j]) * s->H[i + j * n];
+    phf_la_mm_nt_i(n, s->Xt, s->Z, s->P); /* P = X~ Z' */
+    phf_la_mm_nn_i(n, s->V, s->P, s->GJ); /* V X~ Z' */
+    phf_la_mm_nn_i(n, s->Z, s->P, s->GM); /* Z X~ Z' */
+    for (j = 0; j < n; ++j)
+        for (i = 0; i < n; ++i) {
+            s->GJ[i + j * n] = 2.0 * s->GJ[i + j * n] - s->y[i] * s->u[j];
+            s->GM[i + j * n] = -s->GM[i + j * n];
+        }
+    st = phf_kernels_eval_kda(k, q, s->u, s->GJ, s->GM, iw, w, s);
+    if (st != PHF_KERNELS_OK) return st;
+    phf_kernels_d_times_i(n, s, s->cw); /* cw = D u */
+    phf_la_mv_n_i(n, k->damping, s->u, s->b1); /* D' w + B u */
+    for (i = 0; i < n; ++i) s->b1[i] += s->dtw[i];
+    phf_la_lu_solve_t_i(n, s->LU, s->piv, s->ru, s->b1);
+    phf_kernels_apply_sym_i(n, s, s->s, s->b1, s->b2, s->b3);
+    for (i = 0; i < n; ++i) s->cw[i] = s->b2[i] - s->cw[i];
+    return PHF_KERNELS_OK;
+}
+
+/* v_std = -[kf (f - f*) - f*; ks (s - s*)] (eq 16 with vext = 0) into out */
+PHF_LA_INLINE void phf_kernels_v_standard(int n, int m, const double *f, const double *params, const double *x,
+                       double *out) {
+    int i;
+    double kf = params[0], ks = params[1];
+    const double *f_star = params + 4, *s_star = params + 4 + m;
+    for (i = 0; i < m; ++i) out[i] = -(kf * (f[i] - f_star[i]) - f_star[i]);
+    for (i = m; i < n; ++i) out[i] = -ks * (x[i] - s_star[i - m]);
+}
+
+/* dU/dx' = [K (f - f*); ks (s - s*)] (eq 26) into out */
+PHF_LA_INLINE void phf_kernels_grad_u(int n, int m, const double *f, const double *params, const double *x,
+                   double *out) {
+    int i;
+    double big_k = params[0] + 1.0, ks = params[1];
+    const double *f_star = params + 4, *s_star = params + 4 + m;
+    for (i = 0; i < m; ++i) out[i] = big_k * (f[i] - f_star[i]);
+    for (i = m; i < n; ++i) out[i] = ks * (x[i] - s_star[i - m]);
+}
+
+PHF_LA_INLINE int phf_kernels_law_i(const int n, const phf_kernels *k, const double **arg, double **res,
+                        phf_int *iw, double *w) {
+    const double *q = arg[0], *qdot = arg[1], *f = arg[2], *fdot = arg[3], *sigma = arg[4];
+    const double *params = arg[5];
+    const int m = k->m;
+    int i, st;
+    double kpi, ksigma, big_k, ks;
+    phf_kernels_ws *s = phf_kernels_scratch(k, w);
+    if (q == NULL || qdot == NULL || f == NULL || fdot == NULL || sigma == NULL || params == NULL)
+        return PHF_KERNELS_EARG;
+    ks = params[1];
+    kpi = params[2];
+    ksigma = params[3];
+    big_k = params[0] + 1.0;
+    st = phf_kernels_factor_i(n, k, q, iw, w, s, 1, NULL);
+    if (st != PHF_KERNELS_OK) return st;
+    phf_kernels_momenta_i(n, qdot, s);
+    phf_la_mv_n_i(n, s->J, qdot, s->xdot);
+    phf_kernels_grad_u(n, m, f, params, s->x, s->du);
+    for (i = 0; i < n; ++i) s->w[i] = kpi * s->du[i];
+    st = phf_kernels_c_times_i(n, k, q, iw, w, s);
+    if (st != PHF_KERNELS_OK) return st;
+    /* vext = -T^-1 (C w + kpi [K fdot; ks sdot]) + mu,  mu = [-sigma; 0]  (eq 31) */
+    for (i = 0; i < n; ++i)
+        s->b1[i] = s->cw[i] + kpi * (i < m ? big_k * fdot[i] : ks * s->xdot[i]);
+    phf_kernels_apply_sym_i(n, s, s->is, s->b1, s->b2, s->b3);
+    phf_kernels_v_standard(n, m, f, params, s->x, s->b1);
+    for (i = 0; i < n; ++i) s->b1[i] -= s->b2[i] + (i < m ? sigma[i] : 0.0);
+    if (res[0] != NULL) { /* tau = J' (v_std + vext) + g */
+        phf_la_mv_t_i(n, s->J, s->b1, res[0]);
+        for (i = 0; i < n; ++i) res[0][i] += s->g[i];
+    }
+    if (res[1] != NULL) { /* sigma_dot = ksigma (T z)[:m],  z = pi + kpi dU (eqs 27, 34) */
+        for (i = 0; i < n; ++i) s->b1[i] = s->pi[i] + s->w[i];
+        phf_kernels_apply_sym_i(n, s, s->s, s->b1, s->b2, s->b3);
+        for (i = 0; i < m; ++i) res[1][i] = ksigma * s->b2[i];
+    }
+    return PHF_KERNELS_OK;
+}
+
+#endif /* PHFORCE_KERNELS_LAW_H */

@@ -1,0 +1,379 @@
+/*
+ * phforce runtime: small dense linear algebra as inline functions of n (internal: used by the
+ * runtime's general-n law and by generated kernels-path code, which instantiates them with a
+ * compile-time n; not part of the servo-loop API of phforce.h). runtime/src/linalg.c exports the
+ * same routines for a run-time n (phf_la_*, declared in runtime/src/linalg.h, for tests).
+ *
+ * Column-major n x n matrices (a[i + j * n]), n <= PHF_LA_MAX_N. No allocation; every routine has
+ * a fixed operation count for a given n (the eigensolver runs a fixed number of sweeps).
+ *
+ * Define PHF_LA_UNROLL (e.g. to _Pragma("GCC unroll 8")) before including this header to unroll
+ * the inner loops of a compile-time-n instantiation; by default it is empty.
+ */
+#ifndef PHFORCE_LINALG_H_INLINE
+#define PHFORCE_LINALG_H_INLINE
+
+#include <math.h>
+
+#define PHF_LA_MAX_N 8
+
+#ifndef PHF_LA_UNROLL
+#define PHF_LA_UNROLL
+#endif
+
+#if defined(__GNUC__)
+#define PHF_LA_INLINE static inline __attribute__((always_inline))
+#else
+#define PHF_LA_INLINE static inline
+#endif
+
+#define PHF_AT(a, n, i, j) ((a)[(i) + (j) * (n)])
+
+/* Cholesky a = L L' (L lower, upper part zeroed); rd[i] = 1 / L_ii. 0, or -1 if not SPD. */
+PHF_LA_INLINE int phf_la_chol_i(const int n, const double *a, double *l, double *rd) {
+    int i, j, k;
+    for (j = 0; j < n; ++j) {
+        double d = PHF_AT(a, n, j, j), r;
+        for (k = 0; k < j; ++k) d -= PHF_AT(l, n, j, k) * PHF_AT(l, n, j, k);
+        if (!(d > 0.0) || !isfinite(d)) return -1;
+        d = sqrt(d);
+        r = 1.0 / d;
+        PHF_AT(l, n, j, j) = d;
+        rd[j] = r;
+        for (i = 0; i < j; ++i) PHF_AT(l, n, i, j) = 0.0;
+        for (i = j + 1; i < n; ++i) {
+            double s = PHF_AT(a, n, i, j);
+            for (k = 0; k < j; ++k) s -= PHF_AT(l, n, i, k) * PHF_AT(l, n, j, k);
+            PHF_AT(l, n, i, j) = s * r;
+        }
+    }
+    return 0;
+}
+
+/* (L L') X = B in place for the n x nrhs column-major B (rd from phf_la_chol_i) */
+PHF_LA_INLINE void phf_la_chol_solve_i(const int n, const double *l, const double *rd, double *b,
+                                       int nrhs) {
+    int i, k, c;
+    for (c = 0; c < nrhs; ++c) {
+        double *x = b + c * n;
+        for (i = 0; i < n; ++i) { /* L y = b */
+            double s = x[i];
+            for (k = 0; k < i; ++k) s -= PHF_AT(l, n, i, k) * x[k];
+            x[i] = s * rd[i];
+        }
+        for (i = n - 1; i >= 0; --i) { /* L' x = y */
+            double s = x[i];
+            for (k = i + 1; k < n; ++k) s -= PHF_AT(l, n, k, i) * x[k];
+            x[i] = s * rd[i];
+        }
+    }
+}
+
+/* X (L L') = B for the n x n B (X = B M^-1 with M = L L'), column by column: every step is an
+ * axpy on a contiguous column (vectorisable), unlike the row-by-row substitution. x, b: n*n. */
+PHF_LA_INLINE void phf_la_chol_solve_right_i(const int n, const double *l, const double *rd,
+                                             const double *b, double *x) {
+    int i, j, k;
+    for (j = 0; j < n; ++j) { /* Y L' = B */
+        PHF_LA_UNROLL
+        for (i = 0; i < n; ++i) PHF_AT(x, n, i, j) = PHF_AT(b, n, i, j);
+        for (k = 0; k < j; ++k) {
+            const double ljk = PHF_AT(l, n, j, k);
+            PHF_LA_UNROLL
+            for (i = 0; i < n; ++i) PHF_AT(x, n, i, j) -= PHF_AT(x, n, i, k) * ljk;
+        }
+        PHF_LA_UNROLL
+        for (i = 0; i < n; ++i) PHF_AT(x, n, i, j) *= rd[j];
+    }
+    for (j = n - 1; j >= 0; --j) { /* X L = Y */
+        for (k = j + 1; k < n; ++k) {
+            const double lkj = PHF_AT(l, n, k, j);
+            PHF_LA_UNROLL
+            for (i = 0; i < n; ++i) PHF_AT(x, n, i, j) -= PHF_AT(x, n, i, k) * lkj;
+        }
+        PHF_LA_UNROLL
+        for (i = 0; i < n; ++i) PHF_AT(x, n, i, j) *= rd[j];
+    }
+}
+
+/* P a = L U with partial pivoting (unit L below, U on and above the diagonal of lu); rd[i] =
+ * 1 / U_ii. 0, or -1 if a is singular or not finite. */
+PHF_LA_INLINE int phf_la_lu_i(const int n, const double *a, double *lu, int *piv, double *rd) {
+    int i, j, k;
+    for (i = 0; i < n * n; ++i) lu[i] = a[i];
+    for (k = 0; k < n; ++k) {
+        int p = k;
+        double big = fabs(PHF_AT(lu, n, k, k)), pivot;
+        for (i = k + 1; i < n; ++i)
+            if (fabs(PHF_AT(lu, n, i, k)) > big) {
+                big = fabs(PHF_AT(lu, n, i, k));
+                p = i;
+            }
+        piv[k] = p;
+        if (!(big > 0.0) || !isfinite(big)) return -1;
+        if (p != k)
+            for (j = 0; j < n; ++j) {
+                double t = PHF_AT(lu, n, k, j);
+                PHF_AT(lu, n, k, j) = PHF_AT(lu, n, p, j);
+                PHF_AT(lu, n, p, j) = t;
+            }
+        pivot = 1.0 / PHF_AT(lu, n, k, k);
+        rd[k] = pivot;
+        for (i = k + 1; i < n; ++i) PHF_AT(lu, n, i, k) *= pivot;
+        for (j = k + 1; j < n; ++j) {
+            double u = PHF_AT(lu, n, k, j);
+            for (i = k + 1; i < n; ++i) PHF_AT(lu, n, i, j) -= PHF_AT(lu, n, i, k) * u;
+        }
+    }
+    return 0;
+}
+
+/* a x = b in place from phf_la_lu_i's factors */
+PHF_LA_INLINE void phf_la_lu_solve_i(const int n, const double *lu, const int *piv,
+                                     const double *rd, double *b) {
+    int i, k;
+    for (k = 0; k < n; ++k) { /* apply P */
+        double t = b[k];
+        b[k] = b[piv[k]];
+        b[piv[k]] = t;
+    }
+    for (i = 0; i < n; ++i) /* unit lower L */
+        for (k = 0; k < i; ++k) b[i] -= PHF_AT(lu, n, i, k) * b[k];
+    for (i = n - 1; i >= 0; --i) { /* U */
+        double s = b[i];
+        for (k = i + 1; k < n; ++k) s -= PHF_AT(lu, n, i, k) * b[k];
+        b[i] = s * rd[i];
+    }
+}
+
+/* a' x = b in place from phf_la_lu_i's factors */
+PHF_LA_INLINE void phf_la_lu_solve_t_i(const int n, const double *lu, const int *piv,
+                                       const double *rd, double *b) {
+    /* a' = U' L' P: solve U' z = b, L' w = z, then x = P' w */
+    int i, k;
+    for (i = 0; i < n; ++i) {
+        double s = b[i];
+        for (k = 0; k < i; ++k) s -= PHF_AT(lu, n, k, i) * b[k];
+        b[i] = s * rd[i];
+    }
+    for (i = n - 1; i >= 0; --i)
+        for (k = i + 1; k < n; ++k) b[i] -= PHF_AT(lu, n, k, i) * b[k];
+    for (k = n - 1; k >= 0; --k) {
+        double t = b[k];
+        b[k] = b[piv[k]];
+        b[piv[k]] = t;
+    }
+}
+
+/*
+ * One round of cyclic Jacobi in round-robin ("parallel") order: the n'/2 disjoint index pairs of
+ * round r (n' = n rounded up to even; the pairs are (n' - 1, r) and ((r + k) mod (n' - 1),
+ * (r - k) mod (n' - 1)), k = 1 .. n'/2 - 1; a pair with index n' - 1 = n, for an odd n, is
+ * skipped) are rotated together: A <- R' A R, V <- V R. The rotation angles are computed from
+ * the same A (independent, so the CPU overlaps their divide/sqrt chains), each pair's 2 x 2
+ * diagonal block gets its exact rotated values, and only the 2 x 2 blocks between pairs are
+ * transformed (X <- R_k' X R_l, symmetric storage kept).
+ */
+PHF_LA_INLINE void phf_la_jacobi_round_i(const int n, double *a, double *v, const int r) {
+    const int ne = n + (n & 1), half = ne / 2 < 4 ? ne / 2 : 4; /* n <= PHF_LA_MAX_N = 8 */
+    int i, k, l;
+    double cc[4] = {1.0, 1.0, 1.0, 1.0}, ss[4] = {0.0, 0.0, 0.0, 0.0};
+    int pp[4] = {0, 0, 0, 0}, qq[4] = {0, 0, 0, 0};
+    PHF_LA_UNROLL
+    for (k = 0; k < half; ++k) {
+        int p = k == 0 ? ne - 1 : (r + k) % (ne - 1);
+        int q = k == 0 ? r : (r - k + ne - 1) % (ne - 1);
+        double apq, app, aqq, h, a2, b, r, inv, sg, c, sn, tapq;
+        if (p > q) {
+            int tmp = p;
+            p = q;
+            q = tmp;
+        }
+        pp[k] = p;
+        qq[k] = q;
+        cc[k] = 1.0;
+        ss[k] = 0.0;
+        if (q >= n) continue; /* the dummy index of an odd n */
+        apq = PHF_AT(a, n, p, q);
+        app = PHF_AT(a, n, p, p);
+        aqq = PHF_AT(a, n, q, q);
+        /*
+         * The rotation that zeroes a_pq (|angle| <= pi/4): with h = a_qq - a_pp, b = 2 a_pq,
+         * r = sqrt(h^2 + b^2) and sg = sign(h) (+1 at 0), t = tan = sg b / (|h| + r) (Rutishauser's
+         * t = sign(theta) / (|theta| + sqrt(theta^2 + 1)), theta = h / b), c = 1 / sqrt(1 + t^2)
+         * = (|h| + r) inv and s = t c = sg b inv with inv = 1 / sqrt(2 r (|h| + r)); t a_pq =
+         * sg b a_pq 2 r inv^2. One sqrt less and one divide less than the textbook form.
+         */
+        h = aqq - app;
+        b = 2.0 * apq;
+        sg = h < 0.0 ? -1.0 : 1.0;
+        a2 = fabs(h);
+        r = sqrt(h * h + b * b);
+        inv = 1.0 / sqrt(2.0 * r * (a2 + r));
+        c = (a2 + r) * inv;
+        sn = sg * b * inv;
+        tapq = sg * b * apq * 2.0 * r * inv * inv;
+        if (apq == 0.0) { /* already diagonal in (p, q) (inv may be infinite) */
+            c = 1.0;
+            sn = 0.0;
+            tapq = 0.0;
+        }
+        cc[k] = c;
+        ss[k] = sn;
+        PHF_AT(a, n, p, p) = app - tapq;
+        PHF_AT(a, n, q, q) = aqq + tapq;
+        PHF_AT(a, n, p, q) = 0.0;
+        PHF_AT(a, n, q, p) = 0.0;
+    }
+    PHF_LA_UNROLL
+    for (k = 0; k < half; ++k) {
+        PHF_LA_UNROLL
+        for (l = k + 1; l < half; ++l) {
+            const int pk = pp[k], qk = qq[k], pl = pp[l], ql = qq[l];
+            const double ck = cc[k], sk = ss[k], cl = cc[l], sl = ss[l];
+            if (qk >= n) { /* pk unpaired: the row a[pk, (pl, ql)] R_l */
+                double x0 = PHF_AT(a, n, pk, pl), x1 = PHF_AT(a, n, pk, ql);
+                double y0 = cl * x0 - sl * x1, y1 = sl * x0 + cl * x1;
+                PHF_AT(a, n, pk, pl) = PHF_AT(a, n, pl, pk) = y0;
+                PHF_AT(a, n, pk, ql) = PHF_AT(a, n, ql, pk) = y1;
+            } else if (ql >= n) { /* pl unpaired: R_k' a[(pk, qk), pl] */
+                double x0 = PHF_AT(a, n, pk, pl), x1 = PHF_AT(a, n, qk, pl);
+                double y0 = ck * x0 - sk * x1, y1 = sk * x0 + ck * x1;
+                PHF_AT(a, n, pk, pl) = PHF_AT(a, n, pl, pk) = y0;
+                PHF_AT(a, n, qk, pl) = PHF_AT(a, n, pl, qk) = y1;
+            } else {
+                double x00 = PHF_AT(a, n, pk, pl), x01 = PHF_AT(a, n, pk, ql);
+                double x10 = PHF_AT(a, n, qk, pl), x11 = PHF_AT(a, n, qk, ql);
+                double y00 = cl * x00 - sl * x01, y01 = sl * x00 + cl * x01;
+                double y10 = cl * x10 - sl * x11, y11 = sl * x10 + cl * x11;
+                double z00 = ck * y00 - sk * y10, z10 = sk * y00 + ck * y10;
+                double z01 = ck * y01 - sk * y11, z11 = sk * y01 + ck * y11;
+                PHF_AT(a, n, pk, pl) = PHF_AT(a, n, pl, pk) = z00;
+                PHF_AT(a, n, pk, ql) = PHF_AT(a, n, ql, pk) = z01;
+                PHF_AT(a, n, qk, pl) = PHF_AT(a, n, pl, qk) = z10;
+                PHF_AT(a, n, qk, ql) = PHF_AT(a, n, ql, qk) = z11;
+            }
+        }
+    }
+    PHF_LA_UNROLL
+    for (k = 0; k < half; ++k) { /* V <- V R (columns p, q) */
+        const int p = pp[k], q = qq[k];
+        const double c = cc[k], s = ss[k];
+        if (q >= n) continue;
+        PHF_LA_UNROLL
+        for (i = 0; i < n; ++i) {
+            double x = PHF_AT(v, n, i, p), y = PHF_AT(v, n, i, q);
+            PHF_AT(v, n, i, p) = c * x - s * y;
+            PHF_AT(v, n, i, q) = s * x + c * y;
+        }
+    }
+}
+
+/*
+ * Cyclic Jacobi eigendecomposition of the symmetric a: exactly `sweeps` sweeps of n' - 1
+ * round-robin rounds (every pair (p, q) once per sweep; convergence is quadratic like the
+ * row-cyclic order's). a's diagonal becomes lam, v the eigenvectors: a_in = V diag(lam) V'.
+ */
+PHF_LA_INLINE void phf_la_jacobi_i(const int n, double *a, double *v, double *lam, int sweeps) {
+    const int ne = n + (n & 1);
+    int i, j, r, sweep;
+    for (j = 0; j < n; ++j)
+        for (i = 0; i < n; ++i) PHF_AT(v, n, i, j) = i == j ? 1.0 : 0.0;
+    if (n == 1) sweeps = 0;
+    for (sweep = 0; sweep < sweeps; ++sweep) {
+        PHF_LA_UNROLL
+        for (r = 0; r < ne - 1; ++r) phf_la_jacobi_round_i(n, a, v, r);
+    }
+    for (i = 0; i < n; ++i) lam[i] = PHF_AT(a, n, i, i);
+}
+
+/* max_{p<q} |a_pq| / sqrt(lam_p lam_q), given is = 1 / sqrt(lam); +INFINITY if lam is not > 0 */
+PHF_LA_INLINE double phf_la_offdiag_i(const int n, const double *a, const double *lam,
+                                      const double *is) {
+    int p, q;
+    double worst = 0.0;
+    for (p = 0; p < n; ++p)
+        if (!(lam[p] > 0.0) || !isfinite(lam[p])) return INFINITY;
+    for (q = 1; q < n; ++q)
+        for (p = 0; p < q; ++p) {
+            double e = fabs(PHF_AT(a, n, p, q)) * is[p] * is[q];
+            worst = e > worst ? e : worst;
+        }
+    return worst == worst ? worst : INFINITY;
+}
+
+/* c = a b */
+PHF_LA_INLINE void phf_la_mm_nn_i(const int n, const double *a, const double *b, double *c) {
+    int i, j, k;
+    for (j = 0; j < n; ++j) {
+        for (i = 0; i < n; ++i) PHF_AT(c, n, i, j) = 0.0;
+        for (k = 0; k < n; ++k) {
+            const double bkj = PHF_AT(b, n, k, j);
+            for (i = 0; i < n; ++i) PHF_AT(c, n, i, j) += PHF_AT(a, n, i, k) * bkj;
+        }
+    }
+}
+
+/* c = a' b */
+PHF_LA_INLINE void phf_la_mm_tn_i(const int n, const double *a, const double *b, double *c) {
+    int i, j, k;
+    for (j = 0; j < n; ++j)
+        for (i = 0; i < n; ++i) {
+            double s = 0.0;
+            for (k = 0; k < n; ++k) s += PHF_AT(a, n, k, i) * PHF_AT(b, n, k, j);
+            PHF_AT(c, n, i, j) = s;
+        }
+}
+
+/* c = a b' */
+PHF_LA_INLINE void phf_la_mm_nt_i(const int n, const double *a, const double *b, double *c) {
+    int i, j, k;
+    for (j = 0; j < n; ++j) {
+        for (i = 0; i < n; ++i) PHF_AT(c, n, i, j) = 0.0;
+        for (k = 0; k < n; ++k) {
+            const double bjk = PHF_AT(b, n, j, k);
+            for (i = 0; i < n; ++i) PHF_AT(c, n, i, j) += PHF_AT(a, n, i, k) * bjk;
+        }
+    }
+}
+
+/* y = a x */
+PHF_LA_INLINE void phf_la_mv_n_i(const int n, const double *a, const double *x, double *y) {
+    int i, k;
+    for (i = 0; i < n; ++i) y[i] = 0.0;
+    for (k = 0; k < n; ++k)
+        for (i = 0; i < n; ++i) y[i] += PHF_AT(a, n, i, k) * x[k];
+}
+
+/* y = a' x */
+PHF_LA_INLINE void phf_la_mv_t_i(const int n, const double *a, const double *x, double *y) {
+    int i, k;
+    for (i = 0; i < n; ++i) {
+        double s = 0.0;
+        for (k = 0; k < n; ++k) s += PHF_AT(a, n, k, i) * x[k];
+        y[i] = s;
+    }
+}
+
+/* y = V diag(d) V' x (tmp: n) */
+PHF_LA_INLINE void phf_la_vdvt_mv_i(const int n, const double *v, const double *d, const double *x,
+                                    double *y, double *tmp) {
+    int i;
+    phf_la_mv_t_i(n, v, x, tmp);
+    for (i = 0; i < n; ++i) tmp[i] *= d[i];
+    phf_la_mv_n_i(n, v, tmp, y);
+}
+
+/* out = V diag(d) V' */
+PHF_LA_INLINE void phf_la_vdvt_i(const int n, const double *v, const double *d, double *out) {
+    int i, j, k;
+    for (j = 0; j < n; ++j)
+        for (i = 0; i <= j; ++i) {
+            double s = 0.0;
+            for (k = 0; k < n; ++k) s += PHF_AT(v, n, i, k) * d[k] * PHF_AT(v, n, j, k);
+            PHF_AT(out, n, i, j) = s;
+            PHF_AT(out, n, j, i) = s;
+        }
+}
+
+#endif /* PHFORCE_LINALG_H_INLINE */

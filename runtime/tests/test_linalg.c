@@ -1,0 +1,229 @@
+/*
+ * Unit tests of the runtime's dense linear algebra (runtime/src/linalg.c, phforce_linalg.h) on
+ * their own: Cholesky and its solves, LU with partial pivoting and both solves, the fixed-sweep
+ * Jacobi eigensolver (reconstruction, orthogonality, residual, odd n, degenerate spectra, badly
+ * conditioned matrices, non-positive-definite input), and the Sylvester identity
+ * T X + X T = G. Every n from 1 to 8. Prints "N passed, N failed"; exits non-zero on a failure.
+ */
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "linalg.h"
+#include "phforce_linalg.h"
+
+static int passed = 0, failed = 0;
+
+#define CHECK(cond)                                                                   \
+    do {                                                                              \
+        if (cond) {                                                                   \
+            ++passed;                                                                 \
+        } else {                                                                      \
+            ++failed;                                                                 \
+            fprintf(stderr, "%s:%d: check failed: %s\n", __FILE__, __LINE__, #cond); \
+        }                                                                             \
+    } while (0)
+
+#define MAXN 8
+#define IDX(i, j, n) ((i) + (j) * (n))
+
+/* a small deterministic generator (no libc rand: reproducible everywhere) */
+static unsigned long long rng_state = 88172645463325252ULL;
+static double urand(void) {
+    rng_state ^= rng_state << 13;
+    rng_state ^= rng_state >> 7;
+    rng_state ^= rng_state << 17;
+    return (double)(rng_state >> 11) / 9007199254740992.0 - 0.5;
+}
+
+/* a random orthogonal matrix (Gram-Schmidt of a random one) */
+static void random_orthogonal(int n, double *q) {
+    int i, j, k;
+    for (i = 0; i < n * n; ++i) q[i] = urand();
+    for (j = 0; j < n; ++j) {
+        double nrm = 0.0;
+        for (k = 0; k < j; ++k) {
+            double d = 0.0;
+            for (i = 0; i < n; ++i) d += q[IDX(i, j, n)] * q[IDX(i, k, n)];
+            for (i = 0; i < n; ++i) q[IDX(i, j, n)] -= d * q[IDX(i, k, n)];
+        }
+        for (i = 0; i < n; ++i) nrm += q[IDX(i, j, n)] * q[IDX(i, j, n)];
+        nrm = sqrt(nrm);
+        for (i = 0; i < n; ++i) q[IDX(i, j, n)] /= nrm;
+    }
+}
+
+/* a = Q diag(l) Q' */
+static void spd_from(int n, const double *q, const double *l, double *a) {
+    int i, j, k;
+    for (j = 0; j < n; ++j)
+        for (i = 0; i < n; ++i) {
+            double s = 0.0;
+            for (k = 0; k < n; ++k) s += q[IDX(i, k, n)] * l[k] * q[IDX(j, k, n)];
+            a[IDX(i, j, n)] = s;
+        }
+}
+
+static double max_abs(int len, const double *a) {
+    double m = 0.0;
+    int i;
+    for (i = 0; i < len; ++i) m = fabs(a[i]) > m ? fabs(a[i]) : m;
+    return m;
+}
+
+static void test_chol_lu(int n) {
+    double q[MAXN * MAXN], l[MAXN], a[MAXN * MAXN], L[MAXN * MAXN], b[MAXN * 2], x[MAXN * 2];
+    double lu[MAXN * MAXN], g[MAXN * MAXN], r[MAXN];
+    int piv[MAXN], i, j, k;
+    random_orthogonal(n, q);
+    for (i = 0; i < n; ++i) l[i] = 0.5 + i;
+    spd_from(n, q, l, a);
+    CHECK(phf_la_chol(n, a, L) == 0);
+    for (j = 0; j < n; ++j) /* L L' = a, L lower */
+        for (i = 0; i < n; ++i) {
+            double s = 0.0;
+            for (k = 0; k < n; ++k) s += L[IDX(i, k, n)] * L[IDX(j, k, n)];
+            CHECK(fabs(s - a[IDX(i, j, n)]) < 1e-12 * n);
+            if (i < j) CHECK(L[IDX(i, j, n)] == 0.0);
+        }
+    for (i = 0; i < 2 * n; ++i) b[i] = x[i] = urand();
+    phf_la_chol_solve(n, L, x, 2);
+    for (k = 0; k < 2; ++k)
+        for (i = 0; i < n; ++i) {
+            double s = 0.0;
+            for (j = 0; j < n; ++j) s += a[IDX(i, j, n)] * x[j + k * n];
+            CHECK(fabs(s - b[i + k * n]) < 1e-12 * n);
+        }
+    /* not positive definite */
+    memcpy(g, a, sizeof(double) * (size_t)(n * n));
+    g[IDX(n - 1, n - 1, n)] = -1.0;
+    CHECK(phf_la_chol(n, g, L) == -1);
+
+    /* LU of a general matrix (with a zero leading entry: pivoting needed) */
+    for (i = 0; i < n * n; ++i) g[i] = urand();
+    for (i = 0; i < n; ++i) g[IDX(i, i, n)] += 2.0;
+    g[0] = 0.0;
+    CHECK(phf_la_lu(n, g, lu, piv) == 0 || n == 1);
+    if (n > 1) {
+        for (i = 0; i < n; ++i) r[i] = x[i] = urand();
+        phf_la_lu_solve(n, lu, piv, x);
+        for (i = 0; i < n; ++i) {
+            double s = 0.0;
+            for (j = 0; j < n; ++j) s += g[IDX(i, j, n)] * x[j];
+            CHECK(fabs(s - r[i]) < 1e-12 * n);
+        }
+        for (i = 0; i < n; ++i) x[i] = r[i];
+        phf_la_lu_solve_t(n, lu, piv, x);
+        for (i = 0; i < n; ++i) {
+            double s = 0.0;
+            for (j = 0; j < n; ++j) s += g[IDX(j, i, n)] * x[j];
+            CHECK(fabs(s - r[i]) < 1e-12 * n);
+        }
+    }
+    /* singular */
+    for (i = 0; i < n; ++i) g[IDX(i, 0, n)] = 0.0;
+    CHECK(phf_la_lu(n, g, lu, piv) == -1);
+}
+
+/* eigendecomposition of Q diag(l) Q' with `sweeps` sweeps: |A - V L V'|, |V'V - I|, residual */
+static void check_eig(int n, const double *l, int sweeps, double tol_rel, double res_max) {
+    double q[MAXN * MAXN], a[MAXN * MAXN], w[MAXN * MAXN], v[MAXN * MAXN], lam[MAXN];
+    double rec[MAXN * MAXN], res, err = 0.0, orth = 0.0, scale;
+    int i, j, k;
+    random_orthogonal(n, q);
+    spd_from(n, q, l, a);
+    memcpy(w, a, sizeof(double) * (size_t)(n * n));
+    res = phf_la_jacobi(n, w, v, lam, sweeps);
+    if (!(res <= res_max)) fprintf(stderr, "n=%d sweeps=%d residual %g > %g\n", n, sweeps, res, res_max);
+    CHECK(res <= res_max);
+    spd_from(n, v, lam, rec);
+    scale = max_abs(n * n, a);
+    for (i = 0; i < n * n; ++i) err = fabs(rec[i] - a[i]) > err ? fabs(rec[i] - a[i]) : err;
+    CHECK(err <= tol_rel * scale);
+    for (j = 0; j < n; ++j)
+        for (i = 0; i < n; ++i) {
+            double s = 0.0;
+            for (k = 0; k < n; ++k) s += v[IDX(k, i, n)] * v[IDX(k, j, n)];
+            s -= i == j ? 1.0 : 0.0;
+            orth = fabs(s) > orth ? fabs(s) : orth;
+        }
+    CHECK(orth < 1e-13 * n);
+}
+
+static void test_jacobi(int n) {
+    double l[MAXN] = {0}, a[MAXN * MAXN] = {0}, v[MAXN * MAXN], lam[MAXN];
+    int i, sweeps = n < 4 ? 4 : n; /* the generator's default: max(4, n) */
+    for (i = 0; i < n; ++i) l[i] = 1.0 + i; /* well conditioned */
+    check_eig(n, l, sweeps, 1e-13, 1e-12);
+    for (i = 0; i < n; ++i) l[i] = pow(10.0, 6.0 * i / (n > 1 ? n - 1 : 1)); /* cond 1e6 */
+    l[0] = 3.0;
+    check_eig(n, l, sweeps, 1e-13, 1e-10);
+    for (i = 0; i < n; ++i) l[i] = 2.0; /* a multiple of I: already diagonal */
+    check_eig(n, l, sweeps, 1e-13, 1e-15);
+    for (i = 0; i < n; ++i) l[i] = i < 2 ? 1.0 + 1e-12 * i : 10.0 * i; /* near-degenerate pair */
+    check_eig(n, l, sweeps, 1e-13, 1e-10);
+    /* a diagonal input stays exact, one sweep suffices */
+    memset(a, 0, sizeof(a));
+    for (i = 0; i < n; ++i) a[IDX(i, i, n)] = 1.0 + i;
+    CHECK(phf_la_jacobi(n, a, v, lam, 1) == 0.0);
+    for (i = 0; i < n; ++i) CHECK(lam[i] == 1.0 + i);
+    /* not positive definite: the residual is +INFINITY (the runtime reports it) */
+    if (n > 1) {
+        for (i = 0; i < n; ++i) l[i] = i == 0 ? -1.0 : 1.0 + i;
+        {
+            double q[MAXN * MAXN];
+            random_orthogonal(n, q);
+            spd_from(n, q, l, a);
+        }
+        CHECK(isinf(phf_la_jacobi(n, a, v, lam, sweeps)));
+    }
+    /* too few sweeps on a hard matrix leave a residual the runtime sees */
+    if (n >= 6) {
+        double q[MAXN * MAXN];
+        for (i = 0; i < n; ++i) l[i] = pow(10.0, 6.0 * i / (n - 1));
+        random_orthogonal(n, q);
+        spd_from(n, q, l, a);
+        CHECK(phf_la_jacobi(n, a, v, lam, 1) > 1e-6);
+    }
+}
+
+static void test_sylvester(int n) {
+    double q[MAXN * MAXN], l[MAXN], s[MAXN], t[MAXN * MAXN], g[MAXN * MAXN], x[MAXN * MAXN];
+    double tmp[MAXN * MAXN];
+    int i, j, k;
+    random_orthogonal(n, q);
+    for (i = 0; i < n; ++i) {
+        l[i] = 0.3 + i * i;
+        s[i] = sqrt(l[i]);
+    }
+    spd_from(n, q, s, t); /* T = Q diag(sqrt l) Q' */
+    for (j = 0; j < n; ++j)
+        for (i = 0; i <= j; ++i) g[IDX(i, j, n)] = g[IDX(j, i, n)] = urand();
+    phf_la_sylvester(n, q, s, g, x, tmp);
+    for (j = 0; j < n; ++j)
+        for (i = 0; i < n; ++i) {
+            double r = -g[IDX(i, j, n)];
+            for (k = 0; k < n; ++k) r += t[IDX(i, k, n)] * x[IDX(k, j, n)] + x[IDX(i, k, n)] * t[IDX(k, j, n)];
+            CHECK(fabs(r) < 1e-13 * n);
+        }
+    /* V diag(d) V' helper and matrix products against a direct evaluation */
+    phf_la_vdvt(n, q, s, x);
+    for (i = 0; i < n * n; ++i) CHECK(fabs(x[i] - t[i]) < 1e-14 * n);
+    phf_la_mm(n, t, 1, g, 0, x); /* T' G = T G */
+    phf_la_mm(n, t, 0, g, 0, tmp);
+    for (i = 0; i < n * n; ++i) CHECK(fabs(x[i] - tmp[i]) < 1e-13 * n);
+    phf_la_mv(n, t, 0, s, x);
+    phf_la_mv(n, t, 1, s, tmp);
+    for (i = 0; i < n; ++i) CHECK(fabs(x[i] - tmp[i]) < 1e-13 * n);
+}
+
+int main(void) {
+    int n;
+    for (n = 1; n <= MAXN; ++n) {
+        test_chol_lu(n);
+        test_jacobi(n);
+        test_sylvester(n);
+    }
+    printf("%d passed, %d failed\n", passed, failed);
+    return failed == 0 ? 0 : 1;
+}

@@ -1,0 +1,79 @@
+"""`phforce bench` (phforce.bench) merging, and the Pinocchio harness's build configuration.
+
+The C++ harness itself is built and timed only by the benchmark (about a minute to compile).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+import phforce.bench as bench
+from phforce.errors import CheckFailed, PhforceError
+from phforce.paths import REPO_ROOT
+
+
+def _load_bench_pinocchio():
+    path = REPO_ROOT / "benchmarks" / "bench_pinocchio.py"
+    spec = importlib.util.spec_from_file_location("bench_pinocchio", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["bench_pinocchio"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def _fake_part(folder: Path, part: str, body: str) -> None:
+    (folder / f"bench_{part}.py").write_text(
+        "import argparse, json, sys\n"
+        "p = argparse.ArgumentParser(); p.add_argument('--json'); a = p.parse_args()\n" + body
+    )
+
+
+def test_parts_are_merged(tmp_path, monkeypatch):
+    monkeypatch.setattr(bench, "bench_dir", lambda: tmp_path)
+    _fake_part(tmp_path, "step", "json.dump({'ur5.step_ns_median': 900.0}, open(a.json, 'w'))\n")
+    _fake_part(
+        tmp_path,
+        "pinocchio",
+        "json.dump({'pinocchio.ur5.crba_jacobians_ns_median': 1100.0}, open(a.json, 'w'))\n",
+    )
+    out = tmp_path / "out" / "bench.json"
+    doc = bench.run_bench(json_path=out)
+    assert doc["ur5.step_ns_median"] == 900.0
+    assert doc["pinocchio.ur5.crba_jacobians_ns_median"] == 1100.0
+    assert doc["bench.parts"] == ["step", "pinocchio"] and doc["bench.missing"] == []
+    assert json.loads(out.read_text()) == doc
+
+
+def test_missing_and_failing_parts(tmp_path, monkeypatch):
+    monkeypatch.setattr(bench, "bench_dir", lambda: tmp_path)
+    _fake_part(tmp_path, "pinocchio", "print('no headers', file=sys.stderr); sys.exit(2)\n")
+    with pytest.raises(CheckFailed, match="bench_pinocchio.py \\(exit 2\\): no headers"):
+        bench.run_bench()
+    with pytest.raises(PhforceError, match="unknown bench part"):
+        bench.run_bench(["nope"])
+    (tmp_path / "bench_pinocchio.py").unlink()
+    doc = bench.run_bench()
+    assert doc["bench.parts"] == [] and doc["bench.missing"] == [
+        "bench_step.py",
+        "bench_pinocchio.py",
+    ]
+
+
+def test_harness_flags_come_from_pinocchios_cmake_config():
+    bp = _load_bench_pinocchio()
+    prefix = bp.cmeel_prefix()
+    defs = bp.compile_definitions(prefix)
+    for d in (
+        "-DBOOST_MPL_LIMIT_LIST_SIZE=30",
+        "-DPINOCCHIO_WITH_URDFDOM",
+        "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION",
+    ):
+        assert d in defs
+    assert not any("$<" in d for d in defs)
+    urdf, q_min, q_max, joints = bp.robot_setup("ur5")
+    assert urdf.name == "ur5.urdf" and len(q_min) == len(q_max) == len(joints) == 6

@@ -1,0 +1,354 @@
+"""Task coordinates for any n: the spec keys, the CasADi kernels against the NumPy reference, the
+reference against finite differences, the rotation-vector chart's series branches, gravity."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import casadi as cs
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from phforce.derive.general import derive_kernels
+from phforce.derive.model import build_rigid_body_model
+from phforce.derive.task import SERIES_S2, rotation_vector
+from phforce.errors import SpecError
+from phforce.reference import SERIES_ANGLE, Reference, so3_jl_inv, so3_log
+from phforce.spec import ROBOTS_DIR, check_against_urdf, load_spec
+
+HERE = Path(__file__).resolve().parent
+UR5_SPEC = HERE / "specs" / "ur5_pose.toml"
+UR5_URDF = ROBOTS_DIR / "ur5" / "ur5.urdf"
+ARM3_JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint")
+
+
+def ur5_text(**edits: str) -> str:
+    """The UR5 test spec's TOML, whole lines replaced (key -> new line), the URDF path absolute."""
+    lines = []
+    for line in UR5_SPEC.read_text().splitlines():
+        key = line.split("=")[0].strip()
+        lines.append(edits.pop(key) if key in edits else line)
+    assert not edits, f"keys not in the spec: {list(edits)}"
+    text = "\n".join(lines) + "\n"
+    return text.replace('"../../phforce/robots/ur5/ur5.urdf"', json.dumps(str(UR5_URDF)))
+
+
+def arm3_urdf(tmp: Path) -> Path:
+    """UR5 with its wrist joints fixed: a 3-DOF arm (square J for 3-D positional tasks)."""
+    text = UR5_URDF.read_text()
+    for j in ("wrist_1_joint", "wrist_2_joint", "wrist_3_joint"):
+        text = text.replace(
+            f'<joint name="{j}" type="revolute">', f'<joint name="{j}" type="fixed">'
+        )
+    out = tmp / "arm3.urdf"
+    out.write_text(text)
+    return out
+
+
+def arm3_spec_text(urdf: Path, task: str, targets: str) -> str:
+    return f"""
+name = "arm3"
+urdf = {json.dumps(str(urdf))}
+joints = {json.dumps(list(ARM3_JOINTS))}
+base_frame = "base_link"
+ee_frame = "tool0"
+{task}
+[dynamics]
+damping = [2.0, 2.0, 1.0]
+[gains]
+kf = 25.0
+ks = 500.0
+kpi = 0.05
+ksigma = 25.0
+[targets]
+{targets}
+[servo]
+period_s = 0.002
+[workspace]
+q_min = [-0.5, -1.9, 1.1]
+q_max = [0.5, -1.2, 2.0]
+"""
+
+
+def write(tmp: Path, text: str, name: str = "variant.toml") -> Path:
+    p = tmp / name
+    p.write_text(text)
+    return p
+
+
+# ------------------------------------------------------------------------------------ spec keys
+def test_pose_task_layout_puts_r_first():
+    spec = load_spec(UR5_SPEC)
+    t = spec.task
+    assert (t.kind, spec.n, spec.m) == ("pose", 6, 1)
+    assert t.coordinates == ("x", "y", "z", "rx", "ry", "rz")
+    assert t.names == ("z", "x", "y", "rx", "ry", "rz") and t.order == (2, 0, 1, 3, 4, 5)
+    assert t.constrained == ("z",) and t.free == ("x", "y", "rx", "ry", "rz")
+    assert spec.law == "kernels" and spec.gravity_compensation and spec.gravity == (0, 0, -9.81)
+    assert np.allclose(t.reference_rpy, np.radians([180.0, 0.0, -90.0]))
+
+
+def test_three_dof_task_types(tmp_path):
+    urdf = arm3_urdf(tmp_path)
+    sph = load_spec(
+        write(
+            tmp_path,
+            arm3_spec_text(
+                urdf,
+                '[task]\ntype = "spherical"\nanchor = [0.3, 0.1, 0.0]\nconstrained = ["distance"]',
+                "f = [5.0]\ns_deg = [20.0, 30.0]",
+            ),
+        )
+    )
+    assert sph.task.names == ("distance", "azimuth", "elevation") and sph.m == 1
+    assert sph.s_star == pytest.approx((math.radians(20.0), math.radians(30.0)))
+    cart = load_spec(
+        write(
+            tmp_path,
+            arm3_spec_text(
+                urdf,
+                '[task]\ntype = "cartesian"\naxes = ["x", "y", "z"]\nconstrained = ["y", "z"]',
+                "f = [5.0, 1.0]\ns = [0.4]",
+            ),
+        )
+    )
+    assert cart.task.names == ("y", "z", "x") and cart.m == 2 and cart.task.order == (1, 2, 0)
+    check_against_urdf(cart)
+    # the legacy key m: the first m natural coordinates are constrained
+    legacy = load_spec("planar_elbow")
+    assert legacy.task.names == ("distance", "angle") and legacy.law == "closed_form"
+
+
+BAD = {
+    "unknown_type": ({"type": 'type = "helix"'}, "task.type"),
+    "unknown_coordinate": ({"constrained": 'constrained = ["w"]'}, "task.constrained"),
+    "twice": ({"constrained": 'constrained = ["z", "z"]'}, "task.constrained"),
+    "m_disagrees": ({"constrained": 'constrained = ["z"]\nm = 2'}, "task.m"),
+    "anchor_on_pose": ({"constrained": 'constrained = ["z"]\nanchor = [0, 0, 0]'}, "task.anchor"),
+    "s_deg_with_lengths": ({"s": "s_deg = [1.0, 2.0, 0.0, 0.0, 0.0]"}, "targets.s_deg"),
+    "closed_form_n6": (
+        {"gravity_compensation": 'gravity_compensation = true\n[derive]\nlaw = "closed_form"'},
+        "derive.law",
+    ),
+    "sweeps_zero": (
+        {"gravity_compensation": "gravity_compensation = true\n[derive]\njacobi_sweeps = 0"},
+        "derive.jacobi_sweeps",
+    ),
+    "gravity_not_bool": (
+        {"gravity_compensation": "gravity_compensation = 1"},
+        "dynamics.gravity_compensation",
+    ),
+    "gravity_length": ({"gravity": "gravity = [0.0, -9.81]"}, "dynamics.gravity"),
+    "redundant": (
+        {"type": 'type = "cartesian"', "reference_rpy_deg": "", "s": "s = [0.5, 0.1]"},
+        "joints",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_general_specs_name_the_field(case, tmp_path):
+    edits, field = BAD[case]
+    with pytest.raises(SpecError) as info:
+        load_spec(write(tmp_path, ur5_text(**edits)))
+    assert info.value.field == field
+    if case == "redundant":
+        assert "redundant arm" in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("frame", "field"), [("no_such_link", "task.frame"), ("wrist_1_link", "task.frame")]
+)
+def test_task_frame_must_exist_and_be_fixed(frame, field, tmp_path):
+    text = ur5_text(constrained=f'constrained = ["z"]\nframe = "{frame}"')
+    with pytest.raises(SpecError) as info:
+        check_against_urdf(load_spec(write(tmp_path, text)))
+    assert info.value.field == field
+
+
+# --------------------------------------------------------------- CasADi kernels vs the reference
+def _cases(tmp: Path) -> dict[str, Path | str]:
+    urdf = arm3_urdf(tmp)
+    return {
+        "polar": "planar_elbow",
+        "pose": UR5_SPEC,
+        # the pose task in the URDF's `base` frame (base_link turned by pi about z; R_ref's yaw
+        # turns with it, so the chart stays away from its singularity at pi), r = (rz, x)
+        "pose_in_frame": write(
+            tmp,
+            ur5_text(
+                constrained='constrained = ["rz", "x"]\nframe = "base"',
+                reference_rpy_deg="reference_rpy_deg = [180.0, 0.0, 90.0]",
+                s="s = [0.1, 0.0, 0.0, 0.0]",
+            ).replace("f = [10.0]", "f = [1.0, 2.0]"),
+            "pose_frame.toml",
+        ),
+        "spherical": write(
+            tmp,
+            arm3_spec_text(
+                urdf,
+                '[task]\ntype = "spherical"\nanchor = [0.3, 0.1, -0.2]\n'
+                'constrained = ["elevation"]',
+                "f = [5.0]\ns = [0.3, 0.5]",
+            ),
+            "sph.toml",
+        ),
+        "cartesian": write(
+            tmp,
+            arm3_spec_text(
+                urdf,
+                '[task]\ntype = "cartesian"\nconstrained = ["z"]',
+                "f = [5.0]\ns = [0.4, 0.1]",
+            ),
+            "cart.toml",
+        ),
+    }
+
+
+@pytest.fixture(scope="module")
+def cases(tmp_path_factory):
+    return _cases(tmp_path_factory.mktemp("tasks"))
+
+
+KINDS = ["polar", "pose", "pose_in_frame", "spherical", "cartesian"]
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_kernels_match_the_reference(kind, cases):
+    """k0 (x, J, M, g) and kda (dJ[u], dM[u], the reverse-mode gradient) against NumPy/Pinocchio."""
+    spec = load_spec(cases[kind])
+    check_against_urdf(spec)
+    ref = Reference(spec)
+    f = derive_kernels(spec).functions()
+    rng = np.random.default_rng(11)
+    n = spec.n
+    for _ in range(15):
+        q = rng.uniform(spec.q_min, spec.q_max)
+        x, J, M, g = (np.array(v) for v in f["k0"](q))
+        xr, Jr, dJr = ref.task(q)
+        Mr, dMr = ref.mass(q)
+        np.testing.assert_allclose(x.ravel(), xr, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(J, Jr, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(M, Mr, rtol=0, atol=1e-12 * np.abs(Mr).max())
+        np.testing.assert_allclose(g.ravel(), ref.gravity(q), rtol=0, atol=1e-11)
+        u = rng.normal(size=n)
+        gj, gm = rng.normal(size=(n, n)), rng.normal(size=(n, n))
+        dju, dmu, grad = (np.array(v) for v in f["kda"](q, u, gj, gm))
+        np.testing.assert_allclose(dju, np.einsum("abj,j->ab", dJr, u), rtol=0, atol=1e-11)
+        np.testing.assert_allclose(dmu, np.einsum("abj,j->ab", dMr, u), rtol=0, atol=1e-11)
+        grad_ref = np.einsum("ab,abj->j", gj, dJr) + np.einsum("ab,abj->j", gm, dMr)
+        np.testing.assert_allclose(grad.ravel(), grad_ref, rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize("kind", ["pose", "pose_in_frame", "spherical", "cartesian"])
+def test_reference_task_derivatives_match_finite_differences(kind, cases):
+    spec = load_spec(cases[kind])
+    ref = Reference(spec)
+    rng = np.random.default_rng(5)
+    h = 1e-6
+    for _ in range(3):
+        q = rng.uniform(spec.q_min, spec.q_max)
+        x, J, dJ = ref.task(q)
+        for j in range(spec.n):
+            e = np.eye(spec.n)[j] * h
+            (xp, Jp, _), (xm, Jm, _) = ref.task(q + e), ref.task(q - e)
+            np.testing.assert_allclose(J[:, j], (xp - xm) / (2 * h), atol=1e-8)
+            np.testing.assert_allclose(dJ[:, :, j], (Jp - Jm) / (2 * h), atol=1e-8)
+
+
+def test_reference_mass_and_gravity_derivatives_for_six_joints():
+    spec = load_spec(UR5_SPEC)
+    ref = Reference(spec)
+    q = np.array(spec.q_seed) + 0.1
+    M, dM = ref.mass(q)
+    h = 1e-6
+    for j in range(6):
+        e = np.eye(6)[j] * h
+        np.testing.assert_allclose(
+            dM[:, :, j], (ref.mass(q + e)[0] - ref.mass(q - e)[0]) / (2 * h), atol=1e-8
+        )
+    # g(q) is Pinocchio's with the spec's gravity: the torque that holds the arm at rest
+    model = pin.buildModelFromUrdf(str(spec.urdf))
+    model.gravity.linear[:] = [0.0, 0.0, -9.81]
+    data = model.createData()
+    np.testing.assert_allclose(
+        ref.gravity(q), pin.rnea(model, data, q, np.zeros(6), np.zeros(6)), atol=1e-12
+    )
+
+
+# ---------------------------------------------------------------------- the orientation chart
+def test_rotation_vector_is_smooth_at_the_reference_orientation(tmp_path):
+    """Reference orientation = the tool's orientation at q0: x's rotation part is exactly 0 there,
+    and J, dJ (CasADi's series branch) agree with the reference (its own series branch)."""
+    base = load_spec(UR5_SPEC)
+    q0 = np.array(base.q_seed)
+    ref0 = Reference(base)
+    rpy = pin.rpy.matrixToRpy(ref0.kinematics(q0)["R"])
+    text = ur5_text(reference_rpy_deg=f"reference_rpy = {json.dumps([float(v) for v in rpy])}")
+    spec = load_spec(write(tmp_path, text))
+    ref = Reference(spec)
+    f = derive_kernels(spec).functions()
+    for dq in (0.0, 1e-9, 1e-4, 0.02, 0.04, 0.06, 0.2):  # across both branches' thresholds
+        q = q0 + dq * np.array([1.0, -0.5, 0.3, 0.7, -0.2, 0.9])
+        x, J, _, _ = (np.array(v) for v in f["k0"](q))
+        xr, Jr, dJr = ref.task(q)
+        assert np.all(np.isfinite(J))
+        np.testing.assert_allclose(x.ravel(), xr, atol=1e-13)
+        np.testing.assert_allclose(J, Jr, atol=1e-12)
+        u = np.linspace(-1, 1, 6)
+        dju = np.array(f["kda"](q, u, np.zeros((6, 6)), np.zeros((6, 6)))[0])
+        np.testing.assert_allclose(dju, np.einsum("abj,j->ab", dJr, u), atol=1e-11)
+    x0 = np.array(f["k0"](q0)[0]).ravel()
+    assert np.abs(x0[3:]).max() < 1e-12
+
+
+def test_chart_branches_are_continuous():
+    """CasADi's asin series (|v|^2 < SERIES_S2) and NumPy's theta series (< SERIES_ANGLE) each
+    agree with their exact branch on both sides of the switch, to round-off."""
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    r = cs.SX.sym("R", 3, 3)
+    phi_fn = cs.Function("phi", [r], [rotation_vector(r)])
+    jac_fn = cs.Function("dphi", [r], [cs.jacobian(rotation_vector(r), r)])
+    s_switch = math.asin(math.sqrt(SERIES_S2))
+    for theta in (
+        s_switch * (1 - 1e-6),
+        s_switch * (1 + 1e-6),
+        SERIES_ANGLE * 0.999999,
+        SERIES_ANGLE * 1.000001,
+        1e-7,
+        0.0,
+    ):
+        R = pin.exp3(theta * axis)
+        np.testing.assert_allclose(np.array(phi_fn(R)).ravel(), theta * axis, atol=1e-15)
+        np.testing.assert_allclose(so3_log(R), theta * axis, atol=1e-15)
+        assert np.all(np.isfinite(np.array(jac_fn(R))))
+    # Jl^-1 (and its coefficient's derivative) on both sides of the NumPy switch
+    for side in (1 - 1e-7, 1 + 1e-7):
+        phi = SERIES_ANGLE * side * axis
+        jinv, beta, dbeta = so3_jl_inv(phi)
+        np.testing.assert_allclose(jinv, np.linalg.inv(pin.Jexp3(phi)).T, atol=1e-14)
+    lo, hi = (
+        so3_jl_inv(SERIES_ANGLE * (1 - 1e-9) * axis),
+        so3_jl_inv(SERIES_ANGLE * (1 + 1e-9) * axis),
+    )
+    assert abs(lo[1] - hi[1]) < 1e-12 and abs(lo[2] - hi[2]) < 1e-9
+
+
+# ------------------------------------------------------------------------------------ gravity
+def test_gravity_compensation_switch(tmp_path):
+    on = load_spec(UR5_SPEC)
+    off = load_spec(write(tmp_path, ur5_text(gravity_compensation="gravity_compensation = false")))
+    rb_on, rb_off = build_rigid_body_model(on), build_rigid_body_model(off)
+    q = np.array(on.q_seed) + 0.05
+    g_on = np.array(cs.Function("g", [rb_on.q], [rb_on.gravity])(q)).ravel()
+    assert np.linalg.norm(g_on) > 10.0  # the UR5 in gravity
+    assert cs.Function("g", [rb_off.q], [rb_off.gravity])(q).nnz() == 0 or np.allclose(
+        np.array(cs.Function("g", [rb_off.q], [rb_off.gravity])(q)), 0.0
+    )
+    assert np.all(Reference(off).gravity(q) == 0.0)
+    # planar_elbow: vertical joint axes, g(q) is structurally zero in the SX
+    pe = build_rigid_body_model(load_spec("planar_elbow"))
+    assert all(pe.gravity[i].is_zero() for i in range(2))
