@@ -1,0 +1,88 @@
+"""ctypes binding of the runtime's force-rate estimators (phf_estimator_*, runtime/phforce.h)."""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+
+import numpy as np
+
+from phforce.errors import PhforceError
+from phforce.estimators import KINDS, EstimatorConfig
+
+_MAX_M = 8
+_DP = ctypes.POINTER(ctypes.c_double)
+
+
+class _Config(ctypes.Structure):
+    _fields_ = [
+        ("kind", ctypes.c_int),
+        ("m", ctypes.c_int),
+        ("cutoff_hz", ctypes.c_double),
+        ("gamma", ctypes.c_double),
+        ("dr_reg", ctypes.c_double),
+        ("stiffness0", ctypes.c_double * _MAX_M),
+        ("k_eta", ctypes.c_double),
+        ("w_reg", ctypes.c_double),
+        ("eta0", ctypes.c_double * (3 * _MAX_M)),
+    ]
+
+
+class _State(ctypes.Structure):
+    _fields_ = [
+        ("config", _Config),
+        ("f_prev", ctypes.c_double * _MAX_M),
+        ("r_prev", ctypes.c_double * _MAX_M),
+        ("fdot", ctypes.c_double * _MAX_M),
+        ("S", ctypes.c_double * (_MAX_M * _MAX_M)),
+        ("eta", ctypes.c_double * (3 * _MAX_M)),
+        ("have_prev", ctypes.c_double),
+    ]
+
+
+class CEstimator:
+    """A runtime estimator in a compiled library that contains runtime/src/estimators.c."""
+
+    def __init__(self, lib_path: Path, cfg: EstimatorConfig) -> None:
+        self.lib = ctypes.CDLL(str(lib_path))
+        self.lib.phf_estimator_init.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+        self.lib.phf_estimator_update.argtypes = [
+            ctypes.c_void_p,
+            _DP,
+            _DP,
+            _DP,
+            ctypes.c_double,
+            _DP,
+        ]
+        c = _Config(
+            kind=KINDS.index(cfg.kind),
+            m=cfg.m,
+            cutoff_hz=cfg.cutoff_hz,
+            gamma=cfg.gamma,
+            dr_reg=cfg.dr_reg,
+            k_eta=cfg.k_eta,
+            w_reg=cfg.w_reg,
+        )
+        for i, v in enumerate(cfg.stiffness0[: cfg.m]):
+            c.stiffness0[i] = v
+        for i, v in enumerate(cfg.eta0[: 3 * cfg.m]):
+            c.eta0[i] = v
+        self.state = _State()
+        status = self.lib.phf_estimator_init(ctypes.byref(self.state), ctypes.byref(c))
+        if status != 0:
+            raise PhforceError(f"phf_estimator_init rejected {cfg} (status {status})")
+        self.m = cfg.m
+        self._out = np.zeros(self.m)
+
+    def update(self, f: np.ndarray, r: np.ndarray, rdot: np.ndarray, dt: float) -> np.ndarray:
+        """One update; returns the estimate of fdot."""
+        arrs = [np.ascontiguousarray(a, dtype=np.float64) for a in (f, r, rdot)]
+        status = self.lib.phf_estimator_update(
+            ctypes.byref(self.state),
+            *(a.ctypes.data_as(_DP) for a in arrs),
+            float(dt),
+            self._out.ctypes.data_as(_DP),
+        )
+        if status != 0:
+            raise PhforceError(f"phf_estimator_update returned {status}")
+        return self._out.copy()
