@@ -77,6 +77,7 @@ def _model_c(spec: RobotSpec, funcs: dict[str, cs.Function], stamp: str) -> str:
         + f'#include "phforce.h"\n#include "{name}_laws.h"\n\n'
         + f"static const double {name}_default_params[{n_params}] = {{{params}}};\n\n"
         + _safety_c(spec)
+        + _estimator_c(spec)
         + f"static const phf_model {name}_model_desc = {{\n"
         + f'    "{name}",\n'
         + f"    {spec.n}, /* n */\n"
@@ -94,7 +95,8 @@ def _model_c(spec: RobotSpec, funcs: dict[str, cs.Function], stamp: str) -> str:
         + f"    {funcs['jacobian'].name()},\n"
         + f"    {funcs['energy'].name()},\n"
         + f"    &{name}_limits,\n"
-        + f"    &{name}_monitor\n"
+        + f"    &{name}_monitor,\n"
+        + f"    &{name}_estimator\n"
         + "};\n\n"
         + f"const phf_model *{name}_model(void) {{ return &{name}_model_desc; }}\n"
     )
@@ -130,6 +132,52 @@ def _safety_c(spec: RobotSpec) -> str:
         f"    {_c_double(mo.tol_rel)}\n"
         "};\n\n"
     )
+
+
+#: phf_estimator_kind of each ``[servo] fdot_estimator`` (runtime/include/phforce.h)
+_ESTIMATOR_ENUM = {
+    "secant": "PHF_EST_SECANT",
+    "broyden": "PHF_EST_BROYDEN",
+    "gradient": "PHF_EST_GRADIENT",
+}
+
+
+def _estimator_c(spec: RobotSpec) -> str:
+    """The phf_estimator_config initialiser of ``[servo] fdot_*`` (Appendix C, eqs 46-48)."""
+    name, es = spec.name, spec.estimator
+    if es is None:
+        raise ValueError(f"spec {name} was not loaded with load_spec (no estimator)")
+    return (
+        "/* [servo] fdot_*: force-rate estimator (Appendix C): kind, m, cutoff_hz (Hz), gamma,\n"
+        " * dr_reg (m), stiffness0 (N/m), k_eta, w_reg (m), eta0 (cubic coefficients) */\n"
+        f"static const phf_estimator_config {name}_estimator = {{\n"
+        f"    {_ESTIMATOR_ENUM[es.kind]},\n"
+        f"    {spec.m},\n"
+        f"    {_c_double(es.cutoff_hz)},\n"
+        f"    {_c_double(es.gamma)},\n"
+        f"    {_c_double(es.dr_reg)},\n"
+        f"    {_c_array(es.stiffness0)},\n"
+        f"    {_c_double(es.k_eta)},\n"
+        f"    {_c_double(es.w_reg)},\n"
+        f"    {_c_array(es.eta0)}\n"
+        "};\n\n"
+    )
+
+
+def estimator_manifest(spec: RobotSpec) -> dict[str, object]:
+    """The estimator settings the descriptor carries (for the manifest)."""
+    es = spec.estimator
+    assert es is not None
+    return {
+        "kind": es.kind,
+        "cutoff_hz": es.cutoff_hz,
+        "gamma": es.gamma,
+        "dr_reg": es.dr_reg,
+        "stiffness0": list(es.stiffness0),
+        "k_eta": es.k_eta,
+        "w_reg": es.w_reg,
+        "eta0": list(es.eta0),
+    }
 
 
 def _safety_manifest(spec: RobotSpec) -> dict[str, object]:
@@ -210,6 +258,7 @@ def emit_robot(spec: RobotSpec, derivation: Derivation, out_dir: Path) -> EmitRe
         "functions": {k: _layout(f) for k, f in funcs.items()},
         "entry_point": f"const phf_model *{name}_model(void)",
         "safety": _safety_manifest(spec),
+        "fdot_estimator": estimator_manifest(spec),
         "files": sorted([*files, "spec.json"]),
     }
     files["manifest.json"] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"

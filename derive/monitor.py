@@ -1,7 +1,8 @@
 """The two small functions the real-time runtime needs besides the laws: J and the online Jcl.
 
-``<robot>_jacobian(q) -> J``: the task Jacobian alone (the runtime's conditioning check; the
-``terms`` function has it too but evaluates the whole model).
+``<robot>_jacobian(q) -> (J, x)``: the task Jacobian and the task coordinates alone (the runtime's
+conditioning check and the force-rate estimators' r = x[:m], rdot = (J qdot)[:m], Appendix C; the
+``terms`` function has them too but evaluates the whole model).
 
 ``<robot>_energy(q, qdot, f, sigma, params, k_hat, d_hat) -> (Jcl, parts, y)``: the closed-loop
 energy of eq 38 as far as it can be computed online, for the runtime passivity monitor:
@@ -33,8 +34,8 @@ from phforce.derive.law import PARAM_NAMES, Derivation
 
 
 def jacobian_function(d: Derivation) -> cs.Function:
-    """``<robot>_jacobian(q) -> J`` (n x n, column-major in C)."""
-    return cs.Function(f"{d.spec.name}_jacobian", [d.q], [d.J], ["q"], ["J"])
+    """``<robot>_jacobian(q) -> (J, x)``: J (n x n, column-major in C) and x = [r; s] (n)."""
+    return cs.Function(f"{d.spec.name}_jacobian", [d.q], [d.J, d.x], ["q"], ["J", "x"])
 
 
 def energy_function(d: Derivation) -> cs.Function:

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from phforce.errors import PhforceError
+from phforce.estimators import EstimatorConfig
 
 _DP = ctypes.POINTER(ctypes.c_double)
 _FN = ctypes.c_void_p
@@ -102,6 +103,7 @@ class _Model(ctypes.Structure):
         ("energy", _FN),
         ("limits", ctypes.POINTER(Limits)),
         ("monitor", ctypes.POINTER(MonitorConfig)),
+        ("estimator", ctypes.c_void_p),  # const phf_estimator_config * (cestimators._Config)
     ]
 
 
@@ -150,6 +152,9 @@ class CController:
         L.phf_set_limits.argtypes = [ctypes.c_void_p, ctypes.POINTER(Limits)]
         L.phf_get_limits.argtypes = [ctypes.c_void_p]
         L.phf_get_limits.restype = ctypes.POINTER(Limits)
+        L.phf_set_estimator.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+        L.phf_get_estimator.argtypes = [ctypes.c_void_p]
+        L.phf_get_estimator.restype = ctypes.c_void_p
         L.phf_cond_J.argtypes = [ctypes.c_void_p]
         L.phf_cond_J.restype = ctypes.c_double
         L.phf_energy.argtypes = [ctypes.c_void_p, _DP, _DP, _DP, _DP, _DP, _DP, _DP, _DP, _DP]
@@ -205,6 +210,25 @@ class CController:
         self._check(
             self.lib.phf_set_fdot_cutoff(self._ctrl, float(cutoff_hz)), "phf_set_fdot_cutoff"
         )
+
+    def set_estimator(self, cfg: EstimatorConfig) -> None:
+        """Replace the force-rate estimator (phf_set_estimator; Appendix C, eqs 46-48): any kind,
+        ``cfg.m`` must be the model's m; the estimator restarts from cfg's initial state."""
+        from phforce.cestimators import config_struct
+
+        self._check(
+            self.lib.phf_set_estimator(self._ctrl, ctypes.byref(config_struct(cfg))),
+            "phf_set_estimator",
+        )
+
+    @property
+    def estimator(self) -> dict[str, object]:
+        """The controller's estimator (phf_get_estimator): ``config`` (EstimatorConfig),
+        ``fdot`` (the last estimate), ``S`` (Broyden's m x m stiffness) and ``eta`` (the
+        gradient's m x 3 cubic coefficients); copies."""
+        from phforce.cestimators import state_view
+
+        return state_view(self.lib.phf_get_estimator(self._ctrl), self.m)
 
     def reset(self) -> None:
         """Reset sigma and the estimator."""

@@ -40,6 +40,47 @@ class _State(ctypes.Structure):
     ]
 
 
+def config_struct(cfg: EstimatorConfig) -> _Config:
+    """The phf_estimator_config of ``cfg``."""
+    c = _Config(
+        kind=KINDS.index(cfg.kind),
+        m=cfg.m,
+        cutoff_hz=cfg.cutoff_hz,
+        gamma=cfg.gamma,
+        dr_reg=cfg.dr_reg,
+        k_eta=cfg.k_eta,
+        w_reg=cfg.w_reg,
+    )
+    for i, v in enumerate(cfg.stiffness0[: cfg.m]):
+        c.stiffness0[i] = v
+    for i, v in enumerate(cfg.eta0[: 3 * cfg.m]):
+        c.eta0[i] = v
+    return c
+
+
+def state_view(address: int, m: int) -> dict[str, object]:
+    """Copies of a phf_estimator at ``address``: config (EstimatorConfig), fdot, S, eta."""
+    st = _State.from_address(address)
+    c = st.config
+    cfg = EstimatorConfig(
+        kind=KINDS[c.kind],
+        m=c.m,
+        cutoff_hz=c.cutoff_hz,
+        gamma=c.gamma,
+        dr_reg=c.dr_reg,
+        stiffness0=tuple(c.stiffness0[:m]),
+        k_eta=c.k_eta,
+        w_reg=c.w_reg,
+        eta0=tuple(c.eta0[: 3 * m]),
+    )
+    return {
+        "config": cfg,
+        "fdot": np.array(st.fdot[:m]),
+        "S": np.array(st.S[: m * m]).reshape(m, m),
+        "eta": np.array(st.eta[: 3 * m]).reshape(m, 3),
+    }
+
+
 class CEstimator:
     """A runtime estimator in a compiled library that contains runtime/src/estimators.c."""
 
@@ -54,19 +95,7 @@ class CEstimator:
             ctypes.c_double,
             _DP,
         ]
-        c = _Config(
-            kind=KINDS.index(cfg.kind),
-            m=cfg.m,
-            cutoff_hz=cfg.cutoff_hz,
-            gamma=cfg.gamma,
-            dr_reg=cfg.dr_reg,
-            k_eta=cfg.k_eta,
-            w_reg=cfg.w_reg,
-        )
-        for i, v in enumerate(cfg.stiffness0[: cfg.m]):
-            c.stiffness0[i] = v
-        for i, v in enumerate(cfg.eta0[: 3 * cfg.m]):
-            c.eta0[i] = v
+        c = config_struct(cfg)
         self.state = _State()
         status = self.lib.phf_estimator_init(ctypes.byref(self.state), ctypes.byref(c))
         if status != 0:

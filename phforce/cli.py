@@ -56,6 +56,20 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0 if ok else 1
 
 
+def cmd_estimators(args: argparse.Namespace) -> int:
+    """The force-rate estimator experiment (Appendix C, Figs. 8-9) and the closed loop with each."""
+    from phforce.estimator_experiment import run_command
+
+    ok = run_command(
+        args.spec,
+        out_dir=Path(args.out),
+        json_path=Path(args.json) if args.json else None,
+        plot_path=Path(args.plot) if args.plot else None,
+        console=console,
+    )
+    return 0 if ok else 1
+
+
 def cmd_export_plant(args: argparse.Namespace) -> int:
     """Write the spec's MuJoCo plant as MJCF (for C programs: examples/rt_loop)."""
     from phforce.export import export_plant_xml
@@ -147,6 +161,15 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--json", help="write the results as JSON to this file")
     m.add_argument("--samples", type=int, default=1000, help="states sampled by the checks")
     m.set_defaults(func=cmd_demo)
+    e = sub.add_parser(
+        "estimators",
+        help="compare the force-rate estimators (Appendix C, Figs. 8-9) and close the loop",
+    )
+    e.add_argument("spec", nargs="?", default="planar_elbow", help="spec (default planar_elbow)")
+    e.add_argument("--out", default="phforce-out/estimators", help="output folder")
+    e.add_argument("--json", help="write the results as JSON to this file")
+    e.add_argument("--plot", help="PNG to write (default <out>/<robot>_estimators.png)")
+    e.set_defaults(func=cmd_estimators)
     x = sub.add_parser("export-plant", help="write the spec's MuJoCo plant as MJCF (for C)")
     x.add_argument("spec", help="spec file (TOML) or the name of a shipped robot")
     x.add_argument("file", help="MJCF file to write (e.g. build/planar_elbow_plant.xml)")

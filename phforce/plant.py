@@ -186,6 +186,11 @@ class Plant:
     ``force_offset`` overrides ``simulation.force_offset`` (the calibration error d, length m, along
     +r); ``push=False`` switches the push of ``simulation.push_*`` off. ``check=True`` (default)
     runs :func:`check_model_consistency` on a few configurations before the plant is used.
+    ``stiffness_poly`` ((k2, k3)) overrides ``environment.stiffness_poly``: the chain's force is
+    f = k d + k2 d^2 + k3 d^3, d = r - L0 (MuJoCo 4's polynomial tendon stiffness [k, k2, k3]).
+    ``force_noise_std`` (N) and ``seed`` override ``simulation.force_noise_std``/``seed``:
+    Gaussian noise, drawn once per state (each reset and each :meth:`step`), added to the force
+    that :meth:`force` reports (not to the physics; :meth:`true_force` is the noise-free one).
 
     Attributes: ``model``/``data`` (MuJoCo), ``spec``, ``n``, ``m``, ``dt`` (physics step, s),
     ``environment`` ("chain" or "axis", see :func:`environment_kind`), ``force_offset`` (d, shape
@@ -201,6 +206,9 @@ class Plant:
         force_offset: np.ndarray | None = None,
         push: bool = True,
         check: bool = True,
+        stiffness_poly: tuple[float, float] | None = None,
+        force_noise_std: float | None = None,
+        seed: int | None = None,
     ) -> None:
         if spec.environment is None:
             raise PhforceError(
@@ -230,6 +238,20 @@ class Plant:
             k1 = k0 + max(1, round(sim.push_duration_s / self.dt))
             self._push_k = (k0, k1)
             self.push_window = (k0 * self.dt, k1 * self.dt)
+
+        poly = spec.environment.stiffness_poly if stiffness_poly is None else stiffness_poly
+        self.stiffness_poly = (float(poly[0]), float(poly[1]))
+        if not all(math.isfinite(v) for v in self.stiffness_poly):
+            raise PhforceError(f"stiffness_poly must be finite, got {poly!r}")
+        std = float(sim.force_noise_std if sim is not None else 0.0)
+        if force_noise_std is not None:
+            std = float(force_noise_std)
+        if not (math.isfinite(std) and std >= 0):
+            raise PhforceError(f"force_noise_std must be finite and >= 0, got {std}")
+        self.force_noise_std = std
+        self.seed = int(seed if seed is not None else (sim.seed if sim is not None else 0))
+        self._rng = np.random.default_rng(self.seed)
+        self._noise = np.zeros(self.m)
 
         self._frame_name = spec.task.frame or spec.base_frame
         self.model = self._build(spec)
@@ -322,6 +344,12 @@ class Plant:
             frame.add_site(name=ANCHOR_SITE, pos=list(spec.task.anchor))
             chain = mspec.add_tendon(name=CHAIN_TENDON)
             _set_coefficient(chain, "stiffness", env.stiffness)
+            if any(self.stiffness_poly):
+                coeffs = np.array(chain.stiffness, dtype=float).reshape(-1)
+                if coeffs.size < 3:
+                    raise PhforceError("a nonlinear chain (stiffness_poly) needs MuJoCo >= 4")
+                coeffs[1:3] = self.stiffness_poly
+                chain.stiffness = coeffs
             _set_coefficient(chain, "damping", 0.0)
             chain.springlength = [env.rest_length, env.rest_length]
             chain.frictionloss = 0.0
@@ -439,8 +467,10 @@ class Plant:
             assert env is not None
             spring = self._spring
             spring[:] = 0.0
+            k2, k3 = self.stiffness_poly
             for k in range(self.m):
-                spring -= (env.stiffness * (self._r[k] - env.rest_length)) * self._grad[k]
+                dk = self._r[k] - env.rest_length
+                spring -= (dk * (env.stiffness + dk * (k2 + dk * k3))) * self._grad[k]
             xfrc = self._xfrc_tool
             # the spring acts at the tool site; xfrc_applied acts at the body's centre of mass
             xfrc[3:] = np.cross(self._tool_pos - self._tool_com, spring)
@@ -465,6 +495,8 @@ class Plant:
         mujoco.mj_comPos(m, d)
         self._apply()
         mujoco.mj_forward(m, d)
+        if self.force_noise_std > 0.0:  # a new sensor sample per state (not in the physics)
+            self._noise[:] = self._rng.normal(0.0, self.force_noise_std, self.m)
 
     def step(self, tau: np.ndarray, n_substeps: int) -> None:
         """Hold the joint torque ``tau`` for ``n_substeps`` physics steps (zero-order hold).
@@ -499,7 +531,12 @@ class Plant:
         return rot @ self._force_reading, rot @ self._torque_reading
 
     def force(self) -> np.ndarray:
-        """Measured f (eqs 12-13), shape (m,): f_i = g_i' R_site s, s the force sensor reading."""
+        """Measured f (eqs 12-13), shape (m,): f_i = g_i' R_site s, s the force sensor reading,
+        plus the sensor noise of this state (``force_noise_std``; 0 by default)."""
+        return self.true_force() + self._noise
+
+    def true_force(self) -> np.ndarray:
+        """The noise-free f_i = g_i' R_site s (eqs 12-13), shape (m,)."""
         self._constraint()
         np.dot(self._tool_mat.reshape(3, 3), self._force_reading, out=self._f_world)
         return self._grad @ self._f_world
@@ -526,15 +563,18 @@ class Plant:
         return natural[list(self.spec.task.order)]
 
     def potential_energy(self) -> float:
-        """The environment's energy 1/2 k sum (r_i - L0)^2 (chain: MuJoCo's tendon length; no
-        gravity term)."""
+        """The environment's energy sum_i V(r_i - L0), V(d) = 1/2 k d^2 + 1/3 k2 d^3 + 1/4 k3 d^4
+        (chain: MuJoCo's tendon length; no gravity term)."""
         env = self.spec.environment
         assert env is not None
         if self.environment == "chain":
             stretch = np.array([float(self.data.ten_length[0]) - env.rest_length])
         else:
             stretch = self._constraint() - env.rest_length
-        return 0.5 * env.stiffness * float(stretch @ stretch)
+        k2, k3 = self.stiffness_poly
+        return float(
+            np.sum(stretch**2 * (env.stiffness / 2 + stretch * (k2 / 3 + stretch * k3 / 4)))
+        )
 
     def kinetic_energy(self) -> float:
         """1/2 qdot' M(q) qdot at the current state (MuJoCo's mass matrix)."""

@@ -60,9 +60,19 @@ _SCHEMA: dict[str, Any] = {
     "derive": {"law": str, "jacobi_sweeps": int},
     "gains": {"kf": float, "ks": float, "kpi": float, "ksigma": float},
     "targets": {"f": list, "s": list, "s_deg": list},
-    "servo": {"period_s": float, "fdot_cutoff_hz": float},
+    "servo": {
+        "period_s": float,
+        "fdot_cutoff_hz": float,
+        "fdot_estimator": str,
+        "fdot_gamma": float,
+        "fdot_dr_reg": float,
+        "fdot_stiffness0": list,
+        "fdot_k_eta": float,
+        "fdot_w_reg": float,
+        "fdot_eta0": list,
+    },
     "workspace": {"q_min": list, "q_max": list, "q_seed": list},
-    "environment": {"stiffness": float, "rest_length": float},
+    "environment": {"stiffness": float, "rest_length": float, "stiffness_poly": list},
     "simulation": {
         "duration_s": float,
         "physics_dt_s": float,
@@ -70,6 +80,8 @@ _SCHEMA: dict[str, Any] = {
         "push_time_s": float,
         "push_duration_s": float,
         "push_force": list,
+        "force_noise_std": float,
+        "seed": int,
     },
     "safety": {
         "cond_J_max": float,
@@ -152,10 +164,35 @@ class Gains:
 
 @dataclass(frozen=True)
 class EnvironmentSpec:
-    """The elastic chain used in simulation: V = 1/2 k (r - L0)^2 along r, fixed at the anchor."""
+    """The elastic chain used in simulation, fixed at the anchor: along r, with d = r - L0,
+    f = k d + k2 d^2 + k3 d^3 and V = 1/2 k d^2 + 1/3 k2 d^3 + 1/4 k3 d^4 (``stiffness_poly`` =
+    (k2, k3), default (0, 0): the linear chain V = 1/2 k d^2 of eq 12)."""
 
     stiffness: float
     rest_length: float
+    stiffness_poly: tuple[float, float] = (0.0, 0.0)
+
+    def force(self, stretch: float) -> float:
+        """f(d) = k d + k2 d^2 + k3 d^3, N (d = r - L0, m)."""
+        k2, k3 = self.stiffness_poly
+        return stretch * (self.stiffness + stretch * (k2 + stretch * k3))
+
+    def energy(self, stretch: float) -> float:
+        """V(d) = 1/2 k d^2 + 1/3 k2 d^3 + 1/4 k3 d^4, J."""
+        k2, k3 = self.stiffness_poly
+        return stretch * stretch * (self.stiffness / 2 + stretch * (k2 / 3 + stretch * k3 / 4))
+
+    def stretch_at(self, force: float) -> float:
+        """The d >= 0 with f(d) = force (Newton from the linear guess; f is increasing)."""
+        d = force / self.stiffness
+        for _ in range(50):
+            k2, k3 = self.stiffness_poly
+            slope = self.stiffness + 2 * k2 * d + 3 * k3 * d * d
+            step = (self.force(d) - force) / slope
+            d -= step
+            if abs(step) < 1e-15:
+                break
+        return d
 
 
 @dataclass(frozen=True)
@@ -168,6 +205,40 @@ class SimulationSpec:
     push_time_s: float
     push_duration_s: float
     push_force: tuple[float, float, float]
+    #: standard deviation of the Gaussian noise added to the reported force (not the physics), N
+    force_noise_std: float = 0.0
+    #: seed of that noise (numpy.random.default_rng)
+    seed: int = 0
+
+
+#: Force-rate estimators of ``[servo] fdot_estimator`` (runtime phf_estimator_kind order).
+ESTIMATOR_KINDS = ("secant", "broyden", "gradient")
+#: Defaults of the estimator parameters (README, "Force-rate estimators"): the paper's Broyden
+#: gain Gamma = 0.2 (eq 47); regularisation lengths sized for 0.05 N force noise at a 4 ms period.
+DEFAULT_FDOT_GAMMA = 0.2
+DEFAULT_FDOT_DR_REG = 3e-3
+DEFAULT_FDOT_K_ETA = 0.05
+DEFAULT_FDOT_W_REG = 3e-3
+
+
+@dataclass(frozen=True)
+class EstimatorSpec:
+    """The runtime force-rate estimator (phf_estimator_config, Appendix C, eqs 46-48).
+
+    kind: "secant" (eq 46, low-pass cutoff ``cutoff_hz``), "broyden" (eq 47: gain ``gamma`` in
+    (0, 1], denominator dr'dr + dr_reg^2, initial stiffness diagonal ``stiffness0`` (m, N/m)) or
+    "gradient" (eq 48, normalised: step ``k_eta`` in (0, 2), denominator |W|^2 + w_reg^2, initial
+    cubic coefficients ``eta0`` (3 per direction: N/m, N/m^2, N/m^3)).
+    """
+
+    kind: str
+    cutoff_hz: float
+    gamma: float
+    dr_reg: float
+    stiffness0: tuple[float, ...]
+    k_eta: float
+    w_reg: float
+    eta0: tuple[float, ...]
 
 
 #: Defaults of the [safety] table (README, "Embedding in a real-time loop").
@@ -244,6 +315,8 @@ class RobotSpec:
     law: str = "closed_form"
     #: [derive] jacobi_sweeps: fixed sweep count of the runtime eigensolver (None = default)
     jacobi_sweeps: int | None = None
+    #: [servo] fdot_estimator and its parameters (None only for specs built by hand)
+    estimator: EstimatorSpec | None = None
 
     @property
     def n(self) -> int:
@@ -678,6 +751,9 @@ def load_spec(spec: str | Path) -> RobotSpec:
         env = EnvironmentSpec(
             _positive(e["stiffness"], "environment.stiffness", where),
             _positive(e["rest_length"], "environment.rest_length", where),
+            _floats(  # type: ignore[arg-type]
+                e.get("stiffness_poly", [0.0, 0.0]), "environment.stiffness_poly", where, 2
+            ),
         )
 
     sim = None
@@ -694,7 +770,11 @@ def load_spec(spec: str | Path) -> RobotSpec:
             push_force=_floats(  # type: ignore[arg-type]
                 s.get("push_force", [0.0, 0.0, 0.0]), "simulation.push_force", where, 3
             ),
+            force_noise_std=float(s.get("force_noise_std", 0.0)),
+            seed=int(s.get("seed", 0)),
         )
+        if not (math.isfinite(sim.force_noise_std) and sim.force_noise_std >= 0):
+            raise SpecError("simulation.force_noise_std", "must be finite and >= 0", where)
         if sim.physics_dt_s > period:
             raise SpecError("simulation.physics_dt_s", "must not exceed servo.period_s", where)
         ratio = period / sim.physics_dt_s
@@ -707,6 +787,7 @@ def load_spec(spec: str | Path) -> RobotSpec:
 
     safety = _safety(raw.get("safety", {}), urdf, tuple(joints), damping, task.m, where)
     monitor = _monitor(raw.get("monitor", {}), env, task.m, where)
+    estimator = _estimator(sv, cutoff, monitor.stiffness, task.m, where)
 
     return RobotSpec(
         name=name,
@@ -734,7 +815,35 @@ def load_spec(spec: str | Path) -> RobotSpec:
         gravity_compensation=gravity_comp,
         law=law,
         jacobi_sweeps=sweeps,
+        estimator=estimator,
     )
+
+
+def _estimator(
+    sv: dict[str, Any], cutoff: float, k_hat: tuple[float, ...], m: int, where: str
+) -> EstimatorSpec:
+    """[servo] fdot_*: the estimator kind and parameters (defaults: DEFAULT_FDOT_*; stiffness0
+    and eta0 = [k_hat, 0, 0] start from the [monitor] stiffness estimate k_hat)."""
+    kind = sv.get("fdot_estimator", "secant")
+    if kind not in ESTIMATOR_KINDS:
+        raise SpecError(
+            "servo.fdot_estimator", f"must be one of {', '.join(ESTIMATOR_KINDS)}, got {kind!r}",
+            where,
+        )
+    gamma = float(sv.get("fdot_gamma", DEFAULT_FDOT_GAMMA))
+    if not (0.0 < gamma <= 1.0):
+        raise SpecError("servo.fdot_gamma", f"must lie in (0, 1], got {gamma}", where)
+    dr_reg = _positive(sv.get("fdot_dr_reg", DEFAULT_FDOT_DR_REG), "servo.fdot_dr_reg", where)
+    k_eta = float(sv.get("fdot_k_eta", DEFAULT_FDOT_K_ETA))
+    if not (0.0 < k_eta < 2.0):
+        raise SpecError(
+            "servo.fdot_k_eta", f"must lie in (0, 2) (a normalised step), got {k_eta}", where
+        )
+    w_reg = _positive(sv.get("fdot_w_reg", DEFAULT_FDOT_W_REG), "servo.fdot_w_reg", where)
+    s0 = _floats(sv.get("fdot_stiffness0", list(k_hat)), "servo.fdot_stiffness0", where, m)
+    eta_default = [v for k in k_hat for v in (k, 0.0, 0.0)]
+    eta0 = _floats(sv.get("fdot_eta0", eta_default), "servo.fdot_eta0", where, 3 * m)
+    return EstimatorSpec(kind, cutoff, gamma, dr_reg, s0, k_eta, w_reg, eta0)
 
 
 def check_against_urdf(spec: RobotSpec) -> None:

@@ -106,6 +106,7 @@ static void model_estimator(const phf_model *model, phf_estimator_config *cfg) {
     }
     memset(cfg, 0, sizeof(*cfg));
     cfg->kind = PHF_EST_SECANT;
+    cfg->m = model->m;
     cfg->cutoff_hz = model->fdot_cutoff_hz;
     cfg->gamma = 0.2;
     cfg->dr_reg = 1e-3;
