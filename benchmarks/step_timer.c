@@ -50,7 +50,8 @@ static void report(const char *name, double *t, long count, int last) {
     for (i = 0; i < count; ++i) mean += t[i];
     mean /= (double)count;
     qsort(t, (size_t)count, sizeof(double), cmp);
-    printf("  \"%s\": {\"median_ns\": %.1f, \"p99_ns\": %.1f, \"mean_ns\": %.1f, \"min_ns\": %.1f}%s\n",
+    printf("  \"%s\": {\"median_ns\": %.1f, \"p99_ns\": %.1f, \"mean_ns\": %.1f, "
+           "\"min_ns\": %.1f}%s\n",
            name, t[count / 2], t[(long)(0.99 * (double)(count - 1))], mean, t[0], last ? "" : ",");
 }
 

@@ -86,6 +86,7 @@ def _model_c(
         + "};\n\n"
         + "".join(_wrapper(name, w, n) for w in ("law", "law_standard", "terms", "energy"))
         + base._safety_c(spec)
+        + base._estimator_c(spec)
         + f"static const phf_model {name}_model_desc = {{\n"
         + f'    .name = "{name}",\n'
         + f"    .n = {n},\n"
@@ -104,7 +105,8 @@ def _model_c(
         + f"    .jacobian = {funcs['jacobian'].name()},\n"
         + f"    .energy = {name}_energy,\n"
         + f"    .limits = &{name}_limits,\n"
-        + f"    .monitor = &{name}_monitor\n"
+        + f"    .monitor = &{name}_monitor,\n"
+        + f"    .estimator = &{name}_estimator\n"
         + "};\n\n"
         + f"const phf_model *{name}_model(void) {{ return &{name}_model_desc; }}\n\n"
         + f"const phf_kernels *{name}_kernels(void) {{ return &{name}_kernels_desc; }}\n"
@@ -195,6 +197,7 @@ def emit_kernels(spec: RobotSpec, kd: KernelDerivation, out_dir: Path) -> base.E
         "functions": {k: base._layout(f) for k, f in funcs.items()},
         "entry_point": f"const phf_model *{name}_model(void)",
         "safety": base._safety_manifest(spec),
+        "fdot_estimator": base.estimator_manifest(spec),
         "files": sorted([*files, "spec.json"]),
     }
     files["manifest.json"] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"

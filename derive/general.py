@@ -11,7 +11,8 @@ identity (see docs/design-general-n.md and runtime/include/phforce_kernels.h):
 
 ``kda`` fuses the forward directional derivative (cs.jtimes) and the reverse-mode gradient of a
 scalar (cs.gradient) in one function, so that CasADi shares the primal computation of both.
-``jacobian(q) -> J`` is emitted as well for the runtime's conditioning check (phf_step).
+``jacobian(q) -> (J, x)`` is emitted as well for phf_step (its conditioning check and the
+force-rate estimators' r = x[:m]).
 """
 
 from __future__ import annotations
@@ -95,7 +96,8 @@ class KernelDerivation:
             ["dJ_u", "dM_u", "grad"],
             opts,
         )
-        jac = cs.Function(f"{name}_jacobian", [q], [d(self.J)], ["q"], ["J"], opts)
+        # J and x: the conditioning check and the force-rate estimators' r, rdot (phf_step)
+        jac = cs.Function(f"{name}_jacobian", [q], [d(self.J), d(self.x)], ["q"], ["J", "x"], opts)
         return {"k0": k0, "kda": kda, "jacobian": jac}
 
 

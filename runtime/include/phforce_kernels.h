@@ -5,7 +5,7 @@
  * For a robot derived with `[derive] law = "kernels"` (the default for n != 2) phforce emits only
  * compact CasADi kernels of the rigid-body model and its derivatives:
  *
- *   k0(q) -> (x, J, M, g)                   task coordinates, J = dx/dq, mass matrix, gravity torque
+ *   k0(q) -> (x, J, M, g)                   task coordinates, J = dx/dq, mass matrix, gravity
  *   kda(q, u, GJ, GM) -> (dJ[u], dM[u], r)   forward directional derivatives along u, and the
  *                                             reverse-mode gradient r = grad_q(<GJ, J> + <GM, M>)
  *
@@ -56,7 +56,7 @@ typedef struct {
     double cond_A_max;     /**< largest accepted cond(A) = l_max / l_min (near-singular J) */
 } phf_kernels;
 
-/** Robust law, CasADi signature of phf_model.law: (q, qdot, f, fdot, sigma, params) -> (tau, sigma_dot). */
+/** Robust law, signature of phf_model.law: (q, qdot, f, fdot, sigma, params) -> (tau, sdot). */
 int phf_kernels_law(const phf_kernels *k, const double **arg, double **res, phf_int *iw, double *w);
 
 /** Standard law, signature of phf_model.law_standard: (q, qdot, f, params) -> tau. */

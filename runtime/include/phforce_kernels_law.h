@@ -29,19 +29,26 @@
 /* runtime scratch, placed in the caller's real work after the kernels' own work */
 typedef struct {
     double x[PHF_KN], J[PHF_KNN], M[PHF_KNN], g[PHF_KN];
-    double L[PHF_KNN], W[PHF_KNN], A[PHF_KNN], V[PHF_KNN], Z[PHF_KNN], lam[PHF_KN], s[PHF_KN], is[PHF_KN], rl[PHF_KN], ru[PHF_KN], H[PHF_KNN], T[PHF_KNN], LU[PHF_KNN];
-    double p[PHF_KN], y[PHF_KN], yt[PHF_KN], pi[PHF_KN], xdot[PHF_KN], du[PHF_KN], w[PHF_KN], wt[PHF_KN], tw[PHF_KN], u[PHF_KN];
+    double L[PHF_KNN], W[PHF_KNN], A[PHF_KNN], V[PHF_KNN], Z[PHF_KNN], H[PHF_KNN], T[PHF_KNN];
+    double LU[PHF_KNN], lam[PHF_KN], s[PHF_KN], is[PHF_KN], rl[PHF_KN], ru[PHF_KN];
+    double p[PHF_KN], y[PHF_KN], yt[PHF_KN], pi[PHF_KN], xdot[PHF_KN], du[PHF_KN];
+    double w[PHF_KN], wt[PHF_KN], tw[PHF_KN], u[PHF_KN];
     double b1[PHF_KN], b2[PHF_KN], b3[PHF_KN], cw[PHF_KN], dtw[PHF_KN], e[PHF_KN];
-    double Xt[PHF_KNN], P[PHF_KNN], GJ[PHF_KNN], GM[PHF_KNN], dJ[PHF_KNN], dM[PHF_KNN], R1[PHF_KNN], R2[PHF_KNN], R3[PHF_KNN], D[PHF_KNN];
+    double Xt[PHF_KNN], P[PHF_KNN], GJ[PHF_KNN], GM[PHF_KNN], dJ[PHF_KNN], dM[PHF_KNN];
+    double R1[PHF_KNN], R2[PHF_KNN], R3[PHF_KNN], D[PHF_KNN];
     int piv[PHF_KN];
 } phf_kernels_ws;
 
 /* compile-time check: the scratch fits PHF_KERNELS_WORK doubles */
-typedef char phf_kernels_ws_fits[(sizeof(phf_kernels_ws) <= PHF_KERNELS_WORK * sizeof(double)) ? 1 : -1];
+typedef char
+    phf_kernels_ws_fits[(sizeof(phf_kernels_ws) <= PHF_KERNELS_WORK * sizeof(double)) ? 1 : -1];
 
-PHF_LA_INLINE phf_kernels_ws *phf_kernels_scratch(const phf_kernels *k, double *w) { return (phf_kernels_ws *)(void *)(w + k->sz_w); }
+PHF_LA_INLINE phf_kernels_ws *phf_kernels_scratch(const phf_kernels *k, double *w) {
+    return (phf_kernels_ws *)(void *)(w + k->sz_w);
+}
 
-PHF_LA_INLINE int phf_kernels_eval_k0(const phf_kernels *k, const double *q, phf_int *iw, double *w, phf_kernels_ws *s) {
+PHF_LA_INLINE int phf_kernels_eval_k0(const phf_kernels *k, const double *q, phf_int *iw, double *w,
+                                      phf_kernels_ws *s) {
     const double *arg[8];
     double *res[8];
     arg[0] = q;
@@ -52,8 +59,9 @@ PHF_LA_INLINE int phf_kernels_eval_k0(const phf_kernels *k, const double *q, phf
     return k->k0(arg, res, iw, w, 0) == 0 ? PHF_KERNELS_OK : PHF_KERNELS_EKERNEL;
 }
 
-PHF_LA_INLINE int phf_kernels_eval_kda(const phf_kernels *k, const double *q, const double *u, const double *gj,
-                    const double *gm, phf_int *iw, double *w, phf_kernels_ws *s) {
+PHF_LA_INLINE int phf_kernels_eval_kda(const phf_kernels *k, const double *q, const double *u,
+                                       const double *gj, const double *gm, phf_int *iw, double *w,
+                                       phf_kernels_ws *s) {
     const double *arg[8];
     double *res[8];
     arg[0] = q;
@@ -71,8 +79,9 @@ PHF_LA_INLINE int phf_kernels_eval_kda(const phf_kernels *k, const double *q, co
  * and the LU factors of J. *residual gets the eigensolver's relative off-diagonal residual; with
  * check != 0 a residual above the model's tolerance is an error.
  */
-PHF_LA_INLINE int phf_kernels_factor_i(const int n, const phf_kernels *k, const double *q, phf_int *iw,
-                           double *w, phf_kernels_ws *s, int check, double *residual) {
+PHF_LA_INLINE int phf_kernels_factor_i(const int n, const phf_kernels *k, const double *q,
+                                       phf_int *iw, double *w, phf_kernels_ws *s, int check,
+                                       double *residual) {
     int i, j, st;
     double res;
     st = phf_kernels_eval_k0(k, q, iw, w, s);
@@ -113,8 +122,8 @@ PHF_LA_INLINE int phf_kernels_factor_i(const int n, const phf_kernels *k, const 
 }
 
 /* out = T v = V diag(s) V' v (and with d = s->is: T^-1 v) */
-PHF_LA_INLINE void phf_kernels_apply_sym_i(const int n, const phf_kernels_ws *s, const double *d, const double *v,
-                               double *out, double *tmp) {
+PHF_LA_INLINE void phf_kernels_apply_sym_i(const int n, const phf_kernels_ws *s, const double *d,
+                                           const double *v, double *out, double *tmp) {
     phf_la_vdvt_mv_i(n, s->V, d, v, out, tmp);
 }
 
@@ -156,8 +165,8 @@ PHF_LA_INLINE void phf_kernels_d_times_i(const int n, phf_kernels_ws *s, double 
  * s->cw = C(x, pi) w for the w in s->w (needs factor_i and momenta_i): one kda call, forward
  * along u = J^-1 T w, reverse with the seeds GJ, GM of D' w.
  */
-PHF_LA_INLINE int phf_kernels_c_times_i(const int n, const phf_kernels *k, const double *q, phf_int *iw,
-                            double *w, phf_kernels_ws *s) {
+PHF_LA_INLINE int phf_kernels_c_times_i(const int n, const phf_kernels *k, const double *q,
+                                        phf_int *iw, double *w, phf_kernels_ws *s) {
     int i, j, st;
     phf_la_mv_t_i(n, s->V, s->w, s->wt);
     for (i = 0; i < n; ++i) s->b1[i] = s->s[i] * s->wt[i];
@@ -188,8 +197,8 @@ PHF_LA_INLINE int phf_kernels_c_times_i(const int n, const phf_kernels *k, const
 }
 
 /* v_std = -[kf (f - f*) - f*; ks (s - s*)] (eq 16 with vext = 0) into out */
-PHF_LA_INLINE void phf_kernels_v_standard(int n, int m, const double *f, const double *params, const double *x,
-                       double *out) {
+PHF_LA_INLINE void phf_kernels_v_standard(int n, int m, const double *f, const double *params,
+                                          const double *x, double *out) {
     int i;
     double kf = params[0], ks = params[1];
     const double *f_star = params + 4, *s_star = params + 4 + m;
@@ -198,8 +207,8 @@ PHF_LA_INLINE void phf_kernels_v_standard(int n, int m, const double *f, const d
 }
 
 /* dU/dx' = [K (f - f*); ks (s - s*)] (eq 26) into out */
-PHF_LA_INLINE void phf_kernels_grad_u(int n, int m, const double *f, const double *params, const double *x,
-                   double *out) {
+PHF_LA_INLINE void phf_kernels_grad_u(int n, int m, const double *f, const double *params,
+                                      const double *x, double *out) {
     int i;
     double big_k = params[0] + 1.0, ks = params[1];
     const double *f_star = params + 4, *s_star = params + 4 + m;
@@ -207,8 +216,8 @@ PHF_LA_INLINE void phf_kernels_grad_u(int n, int m, const double *f, const doubl
     for (i = m; i < n; ++i) out[i] = ks * (x[i] - s_star[i - m]);
 }
 
-PHF_LA_INLINE int phf_kernels_law_i(const int n, const phf_kernels *k, const double **arg, double **res,
-                        phf_int *iw, double *w) {
+PHF_LA_INLINE int phf_kernels_law_i(const int n, const phf_kernels *k, const double **arg,
+                                    double **res, phf_int *iw, double *w) {
     const double *q = arg[0], *qdot = arg[1], *f = arg[2], *fdot = arg[3], *sigma = arg[4];
     const double *params = arg[5];
     const int m = k->m;

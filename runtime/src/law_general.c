@@ -21,7 +21,8 @@ static void momenta_rt(int n, const double *qdot, phf_kernels_ws *s) {
 
 static void d_times_rt(int n, phf_kernels_ws *s, double *out) { phf_kernels_d_times_i(n, s, out); }
 
-int phf_kernels_law(const phf_kernels *k, const double **arg, double **res, phf_int *iw, double *w) {
+int phf_kernels_law(const phf_kernels *k, const double **arg, double **res, phf_int *iw,
+                    double *w) {
     if (k == NULL || arg == NULL || res == NULL || w == NULL) return PHF_KERNELS_EARG;
     if (k->n < 1 || k->n > PHF_LA_MAX_N || k->m < 1 || k->m > k->n) return PHF_KERNELS_EARG;
     return phf_kernels_law_i(k->n, k, arg, res, iw, w);

@@ -1,6 +1,7 @@
 /*
  * phforce runtime: small dense linear algebra for a run-time n (see linalg.h). The routines are
- * the inline ones of phforce_linalg.h, which generated code instantiates for a compile-time n. C99, no
+ * the inline ones of phforce_linalg.h, which generated code instantiates for a compile-time n.
+ * C99, no
  * allocation, no I/O.
  */
 #include "linalg.h"

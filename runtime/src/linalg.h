@@ -30,7 +30,8 @@ void phf_la_lu_solve_t(int n, const double *lu, const int *piv, double *b);
 
 /**
  * Eigendecomposition of the symmetric a by cyclic Jacobi rotations in round-robin order, exactly
- * `sweeps` sweeps (each pair (p, q) rotated once per sweep): a is overwritten (its diagonal becomes the eigenvalues, lam),
+ * `sweeps` sweeps (each pair (p, q) rotated once per sweep): a is overwritten (its diagonal
+ * becomes the eigenvalues, lam),
  * v receives the orthogonal eigenvectors (a_in = V diag(lam) V'). Returns the relative
  * off-diagonal residual max_{p<q} |a_pq| / sqrt(a_pp a_qq) after the last sweep (+INFINITY when a
  * diagonal entry is <= 0 or not finite, i.e. a is not positive definite).

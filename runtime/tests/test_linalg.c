@@ -134,7 +134,8 @@ static void check_eig(int n, const double *l, int sweeps, double tol_rel, double
     spd_from(n, q, l, a);
     memcpy(w, a, sizeof(double) * (size_t)(n * n));
     res = phf_la_jacobi(n, w, v, lam, sweeps);
-    if (!(res <= res_max)) fprintf(stderr, "n=%d sweeps=%d residual %g > %g\n", n, sweeps, res, res_max);
+    if (!(res <= res_max))
+        fprintf(stderr, "n=%d sweeps=%d residual %g > %g\n", n, sweeps, res, res_max);
     CHECK(res <= res_max);
     spd_from(n, v, lam, rec);
     scale = max_abs(n * n, a);
@@ -203,7 +204,8 @@ static void test_sylvester(int n) {
     for (j = 0; j < n; ++j)
         for (i = 0; i < n; ++i) {
             double r = -g[IDX(i, j, n)];
-            for (k = 0; k < n; ++k) r += t[IDX(i, k, n)] * x[IDX(k, j, n)] + x[IDX(i, k, n)] * t[IDX(k, j, n)];
+            for (k = 0; k < n; ++k)
+                r += t[IDX(i, k, n)] * x[IDX(k, j, n)] + x[IDX(i, k, n)] * t[IDX(k, j, n)];
             CHECK(fabs(r) < 1e-13 * n);
         }
     /* V diag(d) V' helper and matrix products against a direct evaluation */
