@@ -213,13 +213,16 @@ def _model_h(spec: RobotSpec, stamp: str) -> str:
     )
 
 
-def emit_robot(spec: RobotSpec, derivation: Derivation, out_dir: Path) -> EmitResult:
-    """Write the C of ``spec`` into ``out_dir`` (created; existing phforce files replaced)."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    funcs = {**derivation.functions(), **runtime_functions(derivation)}
-    name = spec.name
+def casadi_sources(
+    name: str, funcs: dict[str, cs.Function], digest: str
+) -> tuple[str, dict[str, str]]:
+    """The stamp and the stamped ``<name>_laws.c/.h`` CasADi emits for ``funcs``.
+
+    The stamp names the spec digest and each function's SX instruction count. CasADi's fixed
+    signatures pass (iw, w, mem) to functions that do not all use them; that is the only
+    diagnostic silenced, and only in the CasADi translation unit.
+    """
     ops = {k: f.n_instructions() for k, f in funcs.items()}
-    digest = spec.digest()
     stamp = STAMP.format(
         name=name, digest=digest, ops=", ".join(f"{k} {v}" for k, v in ops.items())
     )
@@ -231,14 +234,22 @@ def emit_robot(spec: RobotSpec, derivation: Derivation, out_dir: Path) -> EmitRe
         gen.add(f)
     with tempfile.TemporaryDirectory() as tmp:
         gen.generate(str(Path(tmp)) + "/")
-        texts = {
-            f"{name}_laws.c": (Path(tmp) / f"{name}_laws.c").read_text(),
-            f"{name}_laws.h": (Path(tmp) / f"{name}_laws.h").read_text(),
-        }
-    files = {k: stamp + v for k, v in texts.items()}
-    # CasADi's fixed signatures pass (iw, w, mem) to functions that do not all use them; that is
-    # the only diagnostic silenced, and only in the CasADi translation unit.
-    files[f"{name}_laws.c"] = stamp + UNUSED_PRAGMA + texts[f"{name}_laws.c"]
+        c_text = (Path(tmp) / f"{name}_laws.c").read_text()
+        h_text = (Path(tmp) / f"{name}_laws.h").read_text()
+    return stamp, {
+        f"{name}_laws.c": stamp + UNUSED_PRAGMA + c_text,
+        f"{name}_laws.h": stamp + h_text,
+    }
+
+
+def emit_robot(spec: RobotSpec, derivation: Derivation, out_dir: Path) -> EmitResult:
+    """Write the C of ``spec`` into ``out_dir`` (created; existing phforce files replaced)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    funcs = {**derivation.functions(), **runtime_functions(derivation)}
+    name = spec.name
+    ops = {k: f.n_instructions() for k, f in funcs.items()}
+    digest = spec.digest()
+    stamp, files = casadi_sources(name, funcs, digest)
     files[f"{name}_model.c"] = _model_c(spec, funcs, stamp)
     files[f"{name}_model.h"] = _model_h(spec, stamp)
     manifest = {

@@ -11,7 +11,6 @@ The descriptor is written with designated initialisers (independent of the field
 from __future__ import annotations
 
 import json
-import tempfile
 from pathlib import Path
 
 import casadi as cs
@@ -149,27 +148,13 @@ def emit_kernels(spec: RobotSpec, kd: KernelDerivation, out_dir: Path) -> base.E
     name = spec.name
     ops = {k: f.n_instructions() for k, f in funcs.items()}
     digest = spec.digest()
-    stamp = base.STAMP.format(
-        name=name, digest=digest, ops=", ".join(f"{k} {v}" for k, v in ops.items())
-    )
-    gen = cs.CodeGenerator(
-        f"{name}_laws.c",
-        {"with_header": True, "casadi_int": "long long int", "casadi_real": "double"},
-    )
-    for f in funcs.values():
-        gen.add(f)
-    with tempfile.TemporaryDirectory() as tmp:
-        gen.generate(str(Path(tmp)) + "/")
-        texts = {
-            f"{name}_laws.c": (Path(tmp) / f"{name}_laws.c").read_text(),
-            f"{name}_laws.h": (Path(tmp) / f"{name}_laws.h").read_text(),
+    stamp, files = base.casadi_sources(name, funcs, digest)
+    files.update(
+        {
+            f"{name}_model.c": _model_c(spec, kd, funcs, stamp),
+            f"{name}_model.h": _model_h(spec, stamp),
         }
-    files = {
-        f"{name}_laws.c": stamp + base.UNUSED_PRAGMA + texts[f"{name}_laws.c"],
-        f"{name}_laws.h": stamp + texts[f"{name}_laws.h"],
-        f"{name}_model.c": _model_c(spec, kd, funcs, stamp),
-        f"{name}_model.h": _model_h(spec, stamp),
-    }
+    )
     manifest = {
         "robot": name,
         "generator": "phforce",
