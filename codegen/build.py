@@ -18,6 +18,24 @@ from phforce.paths import runtime_dir
 STRICT_FLAGS = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror")
 
 
+#: Extra flags of the sanitizer builds of the C tests: ASan and UBSan, stop at the first report.
+SANITIZE_FLAGS = ("-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all")
+
+
+def compile_sanitized_executable(
+    sources: list[Path], out: Path, include_dirs: list[Path], defines: tuple[str, ...] = ()
+) -> Path:
+    """Compile a C program (strict flags plus SANITIZE_FLAGS) into ``out``; return ``out``."""
+    cmd = [compiler(), *STRICT_FLAGS, *SANITIZE_FLAGS]
+    for d in include_dirs:
+        cmd += ["-I", str(d)]
+    cmd += [*defines, *map(str, sources), "-o", str(out), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise BuildError(f"compiling {out.name} failed:\n{proc.stderr.strip()}")
+    return out
+
+
 def compiler() -> str:
     """The C compiler: ``$CC`` if set, else ``cc``."""
     cc = os.environ.get("CC", "cc")

@@ -15,7 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from phforce.binding import CController
-from phforce.codegen.build import STRICT_FLAGS, compiler
+from phforce.codegen.build import compile_sanitized_executable
 from phforce.paths import generated_dir, runtime_dir
 
 FUZZ_ITERATIONS = 1_000_000
@@ -30,29 +30,12 @@ def robots_with_generated_c() -> list[str]:
 def test_c_fuzz_driver_under_sanitizers(robot, tmp_path):
     rt = runtime_dir()
     gen = generated_dir() / robot
-    exe = tmp_path / "fuzz_step"
-    cmd = [
-        compiler(),
-        *STRICT_FLAGS,
-        "-O1",
-        "-g",
-        "-fsanitize=address,undefined",
-        "-fno-sanitize-recover=all",
-        "-I",
-        str(rt / "include"),
-        "-I",
-        str(gen),
-        f'-DPHF_ROBOT_MODEL_H="{robot}_model.h"',
-        f"-DPHF_ROBOT_MODEL_FN={robot}_model",
-        str(rt / "tests" / "fuzz_step.c"),
-        *map(str, sorted((rt / "src").glob("*.c"))),
-        *map(str, sorted(gen.glob("*.c"))),
-        "-o",
-        str(exe),
-        "-lm",
-    ]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
+    exe = compile_sanitized_executable(
+        [rt / "tests" / "fuzz_step.c", *sorted((rt / "src").glob("*.c")), *sorted(gen.glob("*.c"))],
+        tmp_path / "fuzz_step",
+        [rt / "include", gen],
+        (f'-DPHF_ROBOT_MODEL_H="{robot}_model.h"', f"-DPHF_ROBOT_MODEL_FN={robot}_model"),
+    )
     proc = subprocess.run([str(exe), str(FUZZ_ITERATIONS), "20240611"], capture_output=True,
                           text=True, timeout=600)  # fmt: skip
     assert proc.returncode == 0, proc.stdout + proc.stderr[-4000:]

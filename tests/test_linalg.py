@@ -10,7 +10,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from phforce.codegen.build import STRICT_FLAGS, compiler
+from phforce.codegen.build import STRICT_FLAGS, compile_sanitized_executable, compiler
 from phforce.derive.general import JACOBI_TOL, default_sweeps
 from phforce.paths import runtime_dir
 
@@ -21,25 +21,11 @@ _IP = ctypes.POINTER(ctypes.c_int)
 def test_linalg_unit_tests_in_c(tmp_path):
     """runtime/tests/test_linalg.c under ASan/UBSan, strict warnings."""
     rt = runtime_dir()
-    exe = tmp_path / "test_linalg"
-    cmd = [
-        compiler(),
-        *STRICT_FLAGS,
-        "-O1",
-        "-g",
-        "-fsanitize=address,undefined",
-        "-fno-sanitize-recover=all",
-        "-I",
-        str(rt / "include"),
-        "-I",
-        str(rt / "src"),
-        str(rt / "tests" / "test_linalg.c"),
-        str(rt / "src" / "linalg.c"),
-        "-o",
-        str(exe),
-        "-lm",
-    ]
-    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    exe = compile_sanitized_executable(
+        [rt / "tests" / "test_linalg.c", rt / "src" / "linalg.c"],
+        tmp_path / "test_linalg",
+        [rt / "include", rt / "src"],
+    )
     proc = subprocess.run([str(exe)], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert " 0 failed" in proc.stdout

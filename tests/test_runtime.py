@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from phforce.binding import CController
-from phforce.codegen.build import STRICT_FLAGS, compiler
+from phforce.codegen.build import compile_sanitized_executable
 from phforce.errors import PhforceError
 from phforce.paths import runtime_dir
 
@@ -16,23 +16,11 @@ from phforce.paths import runtime_dir
 def test_runtime_unit_tests_in_c(tmp_path):
     """runtime/tests/test_controller.c (fake model) under ASan/UBSan, strict warnings."""
     rt = runtime_dir()
-    exe = tmp_path / "test_controller"
-    cmd = [
-        compiler(),
-        *STRICT_FLAGS,
-        "-O1",
-        "-g",
-        "-fsanitize=address,undefined",
-        "-fno-sanitize-recover=all",
-        "-I",
-        str(rt / "include"),
-        str(rt / "tests" / "test_controller.c"),
-        *map(str, sorted((rt / "src").glob("*.c"))),
-        "-o",
-        str(exe),
-        "-lm",
-    ]
-    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    exe = compile_sanitized_executable(
+        [rt / "tests" / "test_controller.c", *sorted((rt / "src").glob("*.c"))],
+        tmp_path / "test_controller",
+        [rt / "include"],
+    )
     proc = subprocess.run([str(exe)], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert " 0 failed" in proc.stdout
