@@ -114,6 +114,17 @@ class ProofResult:
     seconds: float
     assumptions: str = ""
 
+    def as_dict(self) -> dict[str, object]:
+        """JSON-ready summary (without the assumptions)."""
+        return {
+            "name": self.name,
+            "statement": self.statement,
+            "proven": bool(self.proven),
+            "residual": str(self.residual),
+            "scope": self.scope,
+            "seconds": float(self.seconds),
+        }
+
 
 # ----------------------------------------------------------------------------------------------
 # Symbols and the planar model

@@ -274,14 +274,4 @@ def symbolic_appendix_b() -> list[dict[str, object]] | str:
         results = check_appendix_b_shortcut()
     except NotImplementedError:
         return "unavailable: check_appendix_b_shortcut is not implemented yet"
-    return [
-        {
-            "name": r.name,
-            "statement": r.statement,
-            "proven": bool(r.proven),
-            "residual": str(r.residual),
-            "scope": r.scope,
-            "seconds": float(r.seconds),
-        }
-        for r in results
-    ]
+    return [r.as_dict() for r in results]

@@ -248,17 +248,7 @@ def run_symbolic_section(spec: RobotSpec, console: Console) -> dict:
     return {
         "status": "run",
         "seconds": time.perf_counter() - t0,
-        "results": [
-            {
-                "name": r.name,
-                "statement": r.statement,
-                "proven": bool(r.proven),
-                "residual": str(r.residual),
-                "scope": r.scope,
-                "seconds": float(r.seconds),
-            }
-            for r in results
-        ],
+        "results": [r.as_dict() for r in results],
     }
 
 
