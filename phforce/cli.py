@@ -9,6 +9,7 @@ import argparse
 import sys
 from pathlib import Path
 
+import numpy as np
 from rich.console import Console
 
 from phforce.errors import CheckFailed, PhforceError
@@ -54,6 +55,38 @@ def cmd_demo(args: argparse.Namespace) -> int:
         console=console,
     )
     return 0 if ok else 1
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """One closed-loop MuJoCo run; plot and JSON on request."""
+    from phforce.demo import run_metrics
+    from phforce.simulate import plot_run, run, write_json
+    from phforce.spec import load_spec
+
+    spec = load_spec(args.spec)
+    out = Path(args.out) if args.out else Path("phforce-out") / "simulate" / spec.name
+    sim = run(spec, args.controller, args.backend, out, args.duration, not args.no_limits,
+              console)
+    met = run_metrics(spec, sim)
+    rec = "never" if met.recovery_time_s is None else f"{met.recovery_time_s:.2f} s"
+    if not (np.isfinite(sim.push_time_s) and sim.push_time_s < sim.t[-1]):
+        rec = "n/a (no push in the run)"
+    console.print(
+        f"{spec.name}, {args.controller} law, {args.backend} backend, {sim.t[-1]:.3g} s: "
+        f"final |f - f*| {met.force_error_final_N:.4g} N, |s - s*| "
+        f"{met.angle_error_final_deg:.4g} deg (means over the last second), recovery after the "
+        f"push {rec}"
+    )
+    title = f"{spec.name}: {args.controller} law, {args.backend} backend"
+    if args.plot:
+        plot_run(spec, sim, title, Path(args.plot))
+        console.print(f"plot: {args.plot}")
+    if args.json:
+        meta = {"robot": spec.name, "controller": args.controller, "backend": args.backend,
+                "limits": not args.no_limits, "period_s": spec.period_s}
+        write_json(spec, sim, meta, Path(args.json))
+        console.print(f"json: {args.json}")
+    return 0
 
 
 def cmd_estimators(args: argparse.Namespace) -> int:
@@ -161,6 +194,18 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--json", help="write the results as JSON to this file")
     m.add_argument("--samples", type=int, default=1000, help="states sampled by the checks")
     m.set_defaults(func=cmd_demo)
+    sm = sub.add_parser("simulate", help="one closed-loop MuJoCo run of a spec")
+    sm.add_argument("spec", help="spec file (TOML) or the name of a shipped robot")
+    sm.add_argument("--controller", choices=("standard", "robust"), default="robust")
+    sm.add_argument("--backend", choices=("c", "numpy"), default="c",
+                    help="compiled C (phf_step) or the NumPy/Pinocchio reference law")
+    sm.add_argument("--duration", type=float, help="seconds (default: the spec's duration_s)")
+    sm.add_argument("--no-limits", action="store_true",
+                    help="C backend without the [safety] limits (as the numpy backend)")
+    sm.add_argument("--plot", help="write a plot (PNG) of the run")
+    sm.add_argument("--json", help="write the run's metrics as JSON")
+    sm.add_argument("--out", help="build folder for the C backend")
+    sm.set_defaults(func=cmd_simulate)
     e = sub.add_parser(
         "estimators",
         help="compare the force-rate estimators (Appendix C, Figs. 8-9) and close the loop",

@@ -1,0 +1,158 @@
+"""`phforce simulate`: one closed-loop MuJoCo run of a spec with either law on either backend.
+
+Backends: ``c`` is the compiled controller (the checked-in generated C of a shipped robot, or the
+spec derived and compiled into the output folder), stepped by the runtime's phf_step with its
+safety limits; ``numpy`` is the independent NumPy/Pinocchio reference law with the reference
+secant estimator (eq 46) and forward-Euler sigma (eq 34), without safety limits. ``--no-limits``
+turns the C backend's limits off, so both backends can be compared like for like.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+from phforce.binding import CController
+from phforce.demo import angle_error_deg, force_error, run_metrics, target_configuration
+from phforce.errors import PhforceError
+from phforce.estimators import EstimatorConfig, SecantEstimator
+from phforce.pipeline import build_robot
+from phforce.plant import Plant, SimResult, simulate
+from phforce.reference import Reference
+from phforce.spec import RobotSpec
+
+CONTROLLERS = ("standard", "robust")
+BACKENDS = ("c", "numpy")
+
+
+@dataclass
+class NumpyController:
+    """The reference servo step: secant force rate (eq 46), the law, sigma += dt sigma_dot."""
+
+    spec: RobotSpec
+    ref: Reference
+    mode: str
+
+    def __post_init__(self) -> None:
+        self.params = np.array(self.spec.params_vector())
+        self.sigma = np.zeros(self.spec.m)
+        self.estimator = SecantEstimator(
+            EstimatorConfig(kind="secant", m=self.spec.m, cutoff_hz=self.spec.fdot_cutoff_hz)
+        )
+
+    def step(self, q: np.ndarray, qdot: np.ndarray, f: np.ndarray, dt: float) -> np.ndarray:
+        """One servo period; returns tau."""
+        fdot = self.estimator.update(f, f, f, dt)  # the secant needs only f
+        if self.mode == "standard":
+            return self.ref.law_standard(q, qdot, f, self.params)
+        tau, sigma_dot = self.ref.law_robust(q, qdot, f, fdot, self.sigma, self.params)
+        self.sigma = self.sigma + dt * sigma_dot
+        return tau
+
+
+def run(
+    spec: RobotSpec,
+    controller: str,
+    backend: str,
+    out_dir: Path,
+    duration_s: float | None = None,
+    limits: bool = True,
+    console: Console | None = None,
+) -> SimResult:
+    """Simulate ``spec`` in MuJoCo with ``controller`` on ``backend``; returns the run."""
+    if controller not in CONTROLLERS:
+        raise PhforceError(f"--controller must be one of {', '.join(CONTROLLERS)}")
+    if backend not in BACKENDS:
+        raise PhforceError(f"--backend must be one of {', '.join(BACKENDS)}")
+    if spec.simulation is None or spec.environment is None:
+        raise PhforceError(f"spec {spec.name} needs [simulation] and [environment] to simulate")
+    duration = spec.simulation.duration_s if duration_s is None else float(duration_s)
+    if not duration > 0:
+        raise PhforceError(f"--duration must be > 0 (got {duration})")
+    ref = Reference(spec)
+    period = spec.period_s
+    if backend == "c":
+        lib = build_robot(spec, out_dir).library
+        c = CController(lib, spec.name, controller)
+        if not limits:
+            c.unlimited()
+        step = c.step
+    else:
+        step = NumpyController(spec, ref, controller).step
+
+    def law(t: float, q: np.ndarray, qdot: np.ndarray, f: np.ndarray) -> np.ndarray:
+        return step(q, qdot, f, period)
+
+    q0 = target_configuration(spec, ref)
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TimeRemainingColumn(),
+        console=console or Console(),
+        transient=True,
+    ) as progress:
+        task = progress.add_task(
+            f"{spec.name}: {controller} law, {backend} backend, {duration:g} s", total=1.0
+        )
+        return simulate(
+            Plant(spec),
+            law,
+            q0,
+            duration,
+            period,
+            progress=lambda frac: progress.update(task, completed=frac),
+        )
+
+
+def plot_run(spec: RobotSpec, sim: SimResult, title: str, path: Path) -> None:
+    """Force error, free-coordinate error and joint torques against time."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
+    axes[0].semilogy(sim.t, np.maximum(force_error(spec, sim), 1e-12))
+    axes[0].axhline(
+        0.01 * float(np.linalg.norm(spec.f_star)), color="k", ls=":", lw=0.8, label="1 % of f*"
+    )
+    axes[0].set_ylabel("|f - f*| (N)")
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[1].semilogy(sim.t, np.maximum(angle_error_deg(spec, sim), 1e-12))
+    axes[1].set_ylabel("|s - s*| (deg)")
+    for j in range(sim.tau.shape[1]):
+        axes[2].plot(sim.t, sim.tau[:, j], lw=0.8, label=spec.joints[j])
+    axes[2].set_ylabel("tau (N m)")
+    axes[2].set_xlabel("time (s)")
+    axes[2].legend(loc="upper right", fontsize=7, ncol=3)
+    if np.isfinite(sim.push_time_s):
+        for ax in axes:
+            ax.axvspan(sim.push_time_s, sim.push_end_s, color="0.85")
+    fig.suptitle(title)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_json(spec: RobotSpec, sim: SimResult, meta: dict[str, object], path: Path) -> None:
+    """The run's metrics (as the demo computes them) and its final state, as JSON."""
+    doc = {
+        **meta,
+        "metrics": run_metrics(spec, sim).as_dict(),
+        "samples": int(sim.t.size),
+        "final": {
+            "t": float(sim.t[-1]),
+            "q": sim.q[-1].tolist(),
+            "f": sim.f[-1].tolist(),
+            "x": sim.x[-1].tolist(),
+            "tau": sim.tau[-1].tolist(),
+        },
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(doc, indent=2) + "\n")
