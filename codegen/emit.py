@@ -17,6 +17,7 @@ from pathlib import Path
 
 import casadi as cs
 
+from phforce.derive.decomposition import torque_functions
 from phforce.derive.law import PARAM_NAMES, Derivation
 from phforce.derive.monitor import runtime_functions
 from phforce.spec import RobotSpec
@@ -245,7 +246,11 @@ def casadi_sources(
 def emit_robot(spec: RobotSpec, derivation: Derivation, out_dir: Path) -> EmitResult:
     """Write the C of ``spec`` into ``out_dir`` (created; existing phforce files replaced)."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    funcs = {**derivation.functions(), **runtime_functions(derivation)}
+    funcs = {
+        **derivation.functions(),
+        **runtime_functions(derivation),
+        **torque_functions(derivation),
+    }
     name = spec.name
     ops = {k: f.n_instructions() for k, f in funcs.items()}
     digest = spec.digest()

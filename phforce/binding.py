@@ -127,6 +127,7 @@ class CController:
         self.n, self.m, self.n_params = model.n, model.m, model.n_params
         self.period_s = model.period_s
         self.default_params = np.array(model.default_params[: self.n_params])
+        self.params = self.default_params.copy()  # the vector last given to phf_set_params
         L = self.lib
         L.phf_controller_size.restype = ctypes.c_size_t
         L.phf_work_size.restype = ctypes.c_size_t
@@ -200,10 +201,9 @@ class CController:
 
     def set_params(self, params: np.ndarray) -> None:
         """Set [kf, ks, kpi, ksigma, f*, s*]."""
-        self._check(
-            self.lib.phf_set_params(self._ctrl, _ptr(self._vec(params, self.n_params))),
-            "phf_set_params",
-        )
+        vec = self._vec(params, self.n_params)
+        self._check(self.lib.phf_set_params(self._ctrl, _ptr(vec)), "phf_set_params")
+        self.params = vec.copy()
 
     def set_fdot_cutoff(self, cutoff_hz: float) -> None:
         """Set the low-pass cutoff of the secant force-rate estimate."""
@@ -314,6 +314,31 @@ class CController:
         """Replace the limits (phf_set_limits); PhforceError when one is out of range."""
         self._check(self.lib.phf_set_limits(self._ctrl, ctypes.byref(limits)), "phf_set_limits")
 
+    def torque_terms(
+        self, q: np.ndarray, qdot: np.ndarray, f: np.ndarray, fdot: np.ndarray, sigma: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """tau_1 .. tau_5 of the corrected eq 40 (an n x 5 array) and g(q), from the generated
+        ``<robot>_torque_terms``; the columns plus g sum to the robust law's torque."""
+        sym = f"{self.robot}_torque_terms"
+        if not hasattr(self.lib, sym):
+            raise PhforceError(
+                f"{self.robot}: no {sym} in the library (eq 40 is emitted for the "
+                "closed-form path only)"
+            )
+        n, m = self.n, self.m
+        ins = [
+            self._vec(q, n),
+            self._vec(qdot, n),
+            self._vec(f, m),
+            self._vec(fdot, m),
+            self._vec(sigma, m),
+            np.ascontiguousarray(self.params, dtype=np.float64),
+        ]
+        terms = np.zeros((n, 5), order="F")
+        grav = np.zeros(n)
+        call_casadi(self.lib, sym, ins, [terms, grav])
+        return np.ascontiguousarray(terms), grav
+
     def unlimited(self) -> None:
         """Disable every limit (+inf) except the safe damping: phf_step returns the plain law."""
         lim = self.limits
@@ -401,3 +426,20 @@ class CController:
     def fdot(self) -> np.ndarray:
         """The current force-rate estimate."""
         return np.ctypeslib.as_array(self.lib.phf_fdot(self._ctrl), shape=(self.m,)).copy()
+
+
+def call_casadi(
+    lib: ctypes.CDLL, symbol: str, inputs: list[np.ndarray], outputs: list[np.ndarray]
+) -> None:
+    """Call a CasADi-generated function ``symbol`` of ``lib`` (work sizes from ``symbol_work``);
+    inputs and outputs are float64 arrays in CasADi's column-major layout, outputs written."""
+    sizes = [ctypes.c_longlong() for _ in range(4)]
+    getattr(lib, f"{symbol}_work")(*(ctypes.byref(v) for v in sizes))
+    sz_arg, sz_res, sz_iw, sz_w = (max(1, v.value) for v in sizes)
+    arg = (ctypes.c_void_p * sz_arg)(*(a.ctypes.data for a in inputs))
+    res = (ctypes.c_void_p * sz_res)(*(o.ctypes.data for o in outputs))
+    iw = (ctypes.c_longlong * sz_iw)()
+    w = (ctypes.c_double * sz_w)()
+    fn = getattr(lib, symbol)
+    if fn(arg, res, iw, w, 0) != 0:
+        raise PhforceError(f"{symbol} reported an error")
