@@ -17,13 +17,18 @@ For each robot (default: ur5 and planar_elbow) it
    * kernels-path robots also ``<robot>.k0_ns_median`` and ``<robot>.kda_ns_median`` (the
      CasADi kernels alone) and the eigensolver's off-line convergence over the workspace
      (``<robot>.jacobi_sweeps``, ``_sweeps_needed``, ``_worst_residual``);
-3. writes one flat JSON object (``--json FILE``), plus ``step.cpu``, ``step.loadavg`` (the machine
+3. with ``--callgrind`` (valgrind installed), counts the instructions of one phf_step and one
+   phf_law call under ``valgrind --tool=callgrind --toggle-collect=<function>`` over 1000 calls
+   of the same states (``<robot>.step_instructions``, ``<robot>.law_instructions``: exact and
+   reproducible, unlike the times on a shared machine);
+4. writes one flat JSON object (``--json FILE``), plus ``step.cpu``, ``step.loadavg`` (the machine
    is shared: compare numbers from one run only) and ``step.cc``.
 
 The Pinocchio C++ baseline (``pinocchio.<robot>.crba_jacobians_ns_median``) is bench_pinocchio.py;
 ``phforce bench`` merges both, so ratios come from one run.
 
-Usage: python benchmarks/bench_step.py [--robots ur5 planar_elbow] [--iterations N] [--json FILE]
+Usage: python benchmarks/bench_step.py [--robots ur5 planar_elbow] [--iterations N] [--callgrind]
+  [--json FILE]
 """
 
 from __future__ import annotations
@@ -101,7 +106,32 @@ def build_harness(spec: RobotSpec, gen_dir: Path, exe: Path, kernels: bool) -> N
         raise SystemExit(f"building the step harness failed:\n{proc.stderr.strip()}")
 
 
-def bench_robot(name: str, tmp: Path, iterations: int, warmup: int) -> dict[str, object]:
+def callgrind_instructions(exe: Path, states: Path, function: str, calls: int = 1000) -> float:
+    """Instructions per call of `function` (inclusive) in the harness, counted by callgrind."""
+    out = exe.parent / f"{exe.name}.{function}.callgrind"
+    proc = subprocess.run(
+        [
+            "valgrind",
+            "--tool=callgrind",
+            f"--callgrind-out-file={out}",
+            f"--toggle-collect={function}",
+            str(exe),
+            str(states),
+            str(calls),
+            "0",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    for line in proc.stderr.splitlines():
+        if "Collected :" in line:
+            return int(line.rsplit(":", 1)[1].strip()) / calls
+    raise SystemExit(f"callgrind on {exe.name} gave no count:\n{proc.stderr.strip()}")
+
+
+def bench_robot(
+    name: str, tmp: Path, iterations: int, warmup: int, callgrind: bool = False
+) -> dict[str, object]:
     """Every figure of one robot (flat keys prefixed with its name)."""
     spec = load_spec(name)
     out = tmp / name
@@ -137,6 +167,9 @@ def bench_robot(name: str, tmp: Path, iterations: int, warmup: int) -> dict[str,
         doc[f"{name}.{label}_ns_p99"] = t[key]["p99_ns"]
     doc[f"{name}.clock_overhead_ns"] = t["clock_overhead"]["median_ns"]
     doc[f"{name}.timing_iterations"] = iterations
+    if callgrind:
+        for key, function in (("step", "phf_step"), ("law", "phf_law")):
+            doc[f"{name}.{key}_instructions"] = callgrind_instructions(exe, states, function)
     if kernels:
         from phforce.kernels import check_jacobi_convergence
 
@@ -167,6 +200,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--robots", nargs="*", default=["ur5", "planar_elbow"])
     p.add_argument("--iterations", type=int, default=20000)
     p.add_argument("--warmup", type=int, default=2000)
+    p.add_argument(
+        "--callgrind",
+        action="store_true",
+        help="also count phf_step's and phf_law's instructions under valgrind's callgrind",
+    )
     p.add_argument("--json", help="write the flat JSON object here")
     args = p.parse_args(argv)
     doc: dict[str, object] = {
@@ -177,7 +215,9 @@ def main(argv: list[str] | None = None) -> int:
     }
     with tempfile.TemporaryDirectory(prefix="phforce-bench-step-") as tmp:
         for name in args.robots:
-            doc.update(bench_robot(name, Path(tmp), args.iterations, args.warmup))
+            if args.callgrind and shutil.which("valgrind") is None:
+                raise SystemExit("--callgrind needs valgrind on the PATH")
+            doc.update(bench_robot(name, Path(tmp), args.iterations, args.warmup, args.callgrind))
     for name in args.robots:
         line = (
             f"{name}: derive+emit+compile {doc[f'{name}.derive_emit_compile_s']:.1f} s, "
@@ -187,6 +227,11 @@ def main(argv: list[str] | None = None) -> int:
             f"step {doc[f'{name}.step_ns_median'] / 1000:.2f}"
             f" us (p99 {doc[f'{name}.step_ns_p99'] / 1000:.2f})"
         )
+        if f"{name}.step_instructions" in doc:
+            line += (
+                f", instructions: step {doc[f'{name}.step_instructions']:.0f}, "
+                f"law {doc[f'{name}.law_instructions']:.0f}"
+            )
         print(line)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)

@@ -269,7 +269,9 @@ const double *phf_sigma(const phf_controller *c);
 /** The current force-rate estimate (m entries). */
 const double *phf_fdot(const phf_controller *c);
 
-/** cond_2(J) at the last phf_step()'s q (0 before the first step; +INFINITY when singular). */
+/** cond_2(J) at the last phf_step()'s q (0 before the first step; +INFINITY when singular).
+ * n <= 2 in closed form; n > 2 an upper bound by a fixed-sweep Jacobi eigensolver on J'J and
+ * Weyl's inequality, equal to cond_2(J) to the rounding of J'J (relative eps cond_2(J)^2). */
 double phf_cond_J(const phf_controller *c);
 
 /**

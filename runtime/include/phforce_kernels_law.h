@@ -145,7 +145,7 @@ PHF_LA_INLINE void phf_kernels_d_times_i(const int n, phf_kernels_ws *s, double 
     phf_la_mm_nn_i(n, s->dJ, s->Z, s->R1);
     phf_la_mm_tn_i(n, s->V, s->R1, s->R2);
     phf_la_mm_nn_i(n, s->dM, s->Z, s->R1);
-    phf_la_mm_tn_i(n, s->Z, s->R1, s->R3);
+    phf_la_mm_tn_sym_i(n, s->Z, s->R1, s->R3); /* Z' dM Z: symmetric */
     for (i = 0; i < n; ++i) {
         double acc = 0.0;
         for (j = 0; j < n; ++j) {

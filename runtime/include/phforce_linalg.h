@@ -14,6 +14,7 @@
 #define PHFORCE_LINALG_H_INLINE
 
 #include <math.h>
+#include <stddef.h>
 
 #define PHF_LA_MAX_N 8
 
@@ -172,7 +173,7 @@ PHF_LA_INLINE void phf_la_lu_solve_t_i(const int n, const double *lu, const int 
  * skipped) are rotated together: A <- R' A R, V <- V R. The rotation angles are computed from
  * the same A (independent, so the CPU overlaps their divide/sqrt chains), each pair's 2 x 2
  * diagonal block gets its exact rotated values, and only the 2 x 2 blocks between pairs are
- * transformed (X <- R_k' X R_l, symmetric storage kept).
+ * transformed (X <- R_k' X R_l, symmetric storage kept). v may be NULL: a alone is rotated.
  */
 PHF_LA_INLINE void phf_la_jacobi_round_i(const int n, double *a, double *v, const int r) {
     const int ne = n + (n & 1), half = ne / 2 < 4 ? ne / 2 : 4; /* n <= PHF_LA_MAX_N = 8 */
@@ -255,6 +256,7 @@ PHF_LA_INLINE void phf_la_jacobi_round_i(const int n, double *a, double *v, cons
             }
         }
     }
+    if (v == NULL) return; /* eigenvalues only (phf_la_jacobi_eig_i) */
     PHF_LA_UNROLL
     for (k = 0; k < half; ++k) { /* V <- V R (columns p, q) */
         const int p = pp[k], q = qq[k];
@@ -285,6 +287,20 @@ PHF_LA_INLINE void phf_la_jacobi_i(const int n, double *a, double *v, double *la
         for (r = 0; r < ne - 1; ++r) phf_la_jacobi_round_i(n, a, v, r);
     }
     for (i = 0; i < n; ++i) lam[i] = PHF_AT(a, n, i, i);
+}
+
+/*
+ * The same sweeps without eigenvectors: a <- Q' a Q (Q the product of the rotations, not formed).
+ * Afterwards a's diagonal holds the eigenvalue estimates and its off-diagonal part E the residual.
+ */
+PHF_LA_INLINE void phf_la_jacobi_eig_i(const int n, double *a, int sweeps) {
+    const int ne = n + (n & 1);
+    int r, sweep;
+    if (n == 1) sweeps = 0;
+    for (sweep = 0; sweep < sweeps; ++sweep) {
+        PHF_LA_UNROLL
+        for (r = 0; r < ne - 1; ++r) phf_la_jacobi_round_i(n, a, NULL, r);
+    }
 }
 
 /* max_{p<q} |a_pq| / sqrt(lam_p lam_q), given is = 1 / sqrt(lam); +INFINITY if lam is not > 0 */
@@ -322,6 +338,19 @@ PHF_LA_INLINE void phf_la_mm_tn_i(const int n, const double *a, const double *b,
             double s = 0.0;
             for (k = 0; k < n; ++k) s += PHF_AT(a, n, k, i) * PHF_AT(b, n, k, j);
             PHF_AT(c, n, i, j) = s;
+        }
+}
+
+/* c = a' b where the product is known to be symmetric: the upper triangle, mirrored */
+PHF_LA_INLINE void phf_la_mm_tn_sym_i(const int n, const double *a, const double *b, double *c) {
+    int i, j, k;
+    for (j = 0; j < n; ++j)
+        for (i = 0; i <= j; ++i) {
+            double s = 0.0;
+            PHF_LA_UNROLL
+            for (k = 0; k < n; ++k) s += PHF_AT(a, n, k, i) * PHF_AT(b, n, k, j);
+            PHF_AT(c, n, i, j) = s;
+            PHF_AT(c, n, j, i) = s;
         }
 }
 

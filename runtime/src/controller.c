@@ -2,16 +2,29 @@
  * phforce runtime: the controller object (sigma, force-rate estimator) around a generated model,
  * with the safety limits of phf_step() (see phforce.h, "Safety"). C99, no allocation, no I/O.
  */
+#if defined(__GNUC__) && !defined(__clang__)
+/* the cond_2(J) eigensolver for a compile-time n: rounds and block updates unrolled (a pragma,
+ * not a flag: -O2 builds get it too) */
+#define PHF_LA_UNROLL _Pragma("GCC unroll 8")
+#endif
 #include "phforce.h"
+#include "phforce_linalg.h"
 
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
 
-#define PHF_PI 3.14159265358979323846
+/*
+ * Round-robin Jacobi sweeps on G = J'J for n > 2 (phforce_linalg.h): the kernels path's count
+ * max(4, n) plus one (G's condition is cond(J)^2). Fixed, so every call takes the same path; an
+ * unconverged result only makes the reported bound larger (cond2_jacobi), never smaller. UR5
+ * over 200000 random poses with cond(J) <= 2e3: 5 sweeps leave some bounds infinite, 6 at most
+ * 2.5e-10 above the converged value, 7 none (docs/design-general-n.md).
+ */
+#define PHF_COND_SWEEPS(n) ((n) < 4 ? 5 : (n) + 1)
 
-/** Cyclic Jacobi sweeps for the eigenvalues of J'J when n > 2 (converged long before 10). */
-#define PHF_JACOBI_SWEEPS 10
+/* compile-time check: cond2's switch covers every n up to PHF_MAX_N */
+typedef char phf_cond_covers_max_n[(PHF_MAX_N <= 8 && PHF_LA_MAX_N >= PHF_MAX_N) ? 1 : -1];
 
 size_t phf_controller_size(void) { return sizeof(phf_controller); }
 
@@ -46,53 +59,64 @@ static int check_limits(const phf_limits *l, int n, int m) {
 }
 
 /*
- * 2-norm condition number of the n x n column-major J: sqrt(lmax / lmin) of G = J'J. n = 2 in
- * closed form; n > 2 by cyclic Jacobi rotations with a fixed sweep count. +INFINITY when singular.
+ * n > 2: G = J'J, then PHF_COND_SWEEPS(n) Jacobi sweeps G <- Q'GQ (eigenvalues kept). With d the
+ * diagonal and E the off-diagonal part left, Weyl's inequality puts every eigenvalue of G within
+ * ||E||_2 <= ||E||_F = e of the diagonal: lmin >= dmin - e, lmax <= dmax + e. The result
+ * sqrt((dmax + e) / (dmin - e)) is therefore an upper bound on cond_2(J) (up to the rounding of
+ * the rotations, relative eps cond(J)^2), equal to it to that rounding once E is negligible;
+ * +INFINITY when dmin <= e. Inlined for each compile-time n (the switch in cond2).
  */
-static double cond2(const double *J, int n) {
+PHF_LA_INLINE double cond2_jacobi(const int n, const double *J) {
     double g[PHF_MAX_N * PHF_MAX_N];
-    double lmin, lmax;
-    int i, j, k, p, q, sweep;
-    for (i = 0; i < n; ++i)
-        for (j = 0; j < n; ++j) {
+    double dmin, dmax, off = 0.0, e;
+    int i, j, k;
+    for (j = 0; j < n; ++j) /* G = J'J: the upper triangle, mirrored */
+        for (i = 0; i <= j; ++i) {
             double acc = 0.0;
             for (k = 0; k < n; ++k) acc += J[k + i * n] * J[k + j * n];
             g[i + j * n] = acc;
+            g[j + i * n] = acc;
         }
-    if (n == 1) return g[0] > 0.0 ? 1.0 : INFINITY;
-    if (n == 2) {
-        double mean = 0.5 * (g[0] + g[3]), half = 0.5 * (g[0] - g[3]);
-        double rad = sqrt(half * half + g[1] * g[1]);
-        lmax = mean + rad;
-        lmin = (g[0] * g[3] - g[1] * g[2]) / lmax; /* det / lmax: no cancellation */
-    } else {
-        for (sweep = 0; sweep < PHF_JACOBI_SWEEPS; ++sweep)
-            for (p = 0; p < n - 1; ++p)
-                for (q = p + 1; q < n; ++q) {
-                    double gpq = g[p + q * n], theta, t, cs, sn;
-                    if (gpq == 0.0) continue;
-                    theta = (g[q + q * n] - g[p + p * n]) / (2.0 * gpq);
-                    t = (theta >= 0.0 ? 1.0 : -1.0) / (fabs(theta) + sqrt(theta * theta + 1.0));
-                    cs = 1.0 / sqrt(t * t + 1.0);
-                    sn = t * cs;
-                    for (k = 0; k < n; ++k) { /* G <- G R (columns p, q) */
-                        double a = g[k + p * n], b = g[k + q * n];
-                        g[k + p * n] = cs * a - sn * b;
-                        g[k + q * n] = sn * a + cs * b;
-                    }
-                    for (k = 0; k < n; ++k) { /* G <- R' G (rows p, q) */
-                        double a = g[p + k * n], b = g[q + k * n];
-                        g[p + k * n] = cs * a - sn * b;
-                        g[q + k * n] = sn * a + cs * b;
-                    }
-                }
-        lmin = lmax = g[0];
-        for (i = 1; i < n; ++i) {
-            double l = g[i + i * n];
-            lmin = l < lmin ? l : lmin;
-            lmax = l > lmax ? l : lmax;
-        }
+    phf_la_jacobi_eig_i(n, g, PHF_COND_SWEEPS(n));
+    dmin = dmax = g[0];
+    for (j = 1; j < n; ++j) {
+        double d = g[j + j * n];
+        dmin = d < dmin ? d : dmin;
+        dmax = d > dmax ? d : dmax;
+        for (i = 0; i < j; ++i) off += g[i + j * n] * g[i + j * n];
     }
+    e = sqrt(2.0 * off);
+    dmin -= e;
+    dmax += e;
+    if (!(dmin > 0.0) || !isfinite(dmax)) return INFINITY;
+    return sqrt(dmax / dmin);
+}
+
+/*
+ * 2-norm condition number of the n x n column-major J: sqrt(lmax / lmin) of G = J'J. n <= 2 in
+ * closed form; n > 2 by cond2_jacobi (a guaranteed upper bound, equal to cond_2(J) to rounding:
+ * relative 1e-10 at cond 1e3). +INFINITY when singular.
+ */
+static double cond2(const double *J, int n) {
+    double g0, g1, g3, mean, half, rad, lmin, lmax;
+    switch (n) {
+    case 3: return cond2_jacobi(3, J);
+    case 4: return cond2_jacobi(4, J);
+    case 5: return cond2_jacobi(5, J);
+    case 6: return cond2_jacobi(6, J);
+    case 7: return cond2_jacobi(7, J);
+    case 8: return cond2_jacobi(8, J);
+    default: break;
+    }
+    if (n == 1) return J[0] * J[0] > 0.0 ? 1.0 : INFINITY;
+    g0 = J[0] * J[0] + J[1] * J[1];
+    g1 = J[0] * J[2] + J[1] * J[3];
+    g3 = J[2] * J[2] + J[3] * J[3];
+    mean = 0.5 * (g0 + g3);
+    half = 0.5 * (g0 - g3);
+    rad = sqrt(half * half + g1 * g1);
+    lmax = mean + rad;
+    lmin = (g0 * g3 - g1 * g1) / lmax; /* det / lmax: no cancellation */
     if (!(lmin > 0.0) || !isfinite(lmax)) return INFINITY;
     return sqrt(lmax / lmin);
 }
