@@ -1,21 +1,32 @@
 """Export the MuJoCo validation plant as a self-contained MJCF file for C programs.
 
-The file is the model :class:`phforce.plant.Plant` builds (the URDF's arm, joint damping, the
-elastic chain as a spatial tendon, the force sensor at the tool site, the physics step and flags),
-written with ``MjSpec.to_xml``. What the Python plant applies at run time rather than through the
-model travels as MuJoCo ``<custom><numeric>`` fields, so that a C program (examples/rt_loop) can
-reproduce the plant with ``mj_loadXML`` alone:
+The file is the model :class:`phforce.plant.Plant` builds (the URDF's arm, joint damping, gravity,
+the tool site with its force and torque sensors, the elastic chain as a spatial tendon when the
+task has one, the physics step and flags), written with ``MjSpec.to_xml``. What the Python plant
+applies at run time rather than through the model travels as MuJoCo ``<custom><numeric>`` fields
+(``m->numeric_data`` in C), so that a C program (examples/rt_loop) can reproduce the plant with
+``mj_loadXML`` alone:
 
 ============================  =================================================================
 ``phf_force_offset`` (m)      calibration error d (eq 22): joint torque d J_r' added every substep
 ``phf_q0`` (n)                initial configuration (the target configuration x* = [L0 + f*/k; s*])
-``phf_dims`` (2 or 3)         world axes the distance r is measured in (polar: the task plane)
 ``phf_push`` (5)              push: start (s), duration (s), world-frame force (N) at the tool body
 ``phf_period`` (1)            the spec's servo period, s
+``phf_dims`` (2 or 3)         chain only: world axes the distance r is measured in (polar: the
+                              task plane)
+``phf_spring`` (4)            axis springs only: k (N/m), L0 (m), k2, k3: the force along each
+                              constrained axis is -(k e + k2 e^2 + k3 e^3) g_i, e = r_i - L0
+``phf_axes`` (3 m)            axis springs only: the world-frame unit vectors g_i of the
+                              constrained axes (the task frame's columns), r_i = g_i' (p - o)
+``phf_origin`` (3)            axis springs only: o, the task frame's origin in the world
 ============================  =================================================================
 
-Only the elastic-chain environments (``polar``/``spherical`` tasks, m = 1) are exported: their
-environment is part of the MuJoCo model.
+The environment is told apart by the model: a tendon ``phf_chain`` is the elastic chain
+(``polar``/``spherical`` tasks, m = 1, MuJoCo applies it); ``phf_spring`` means ideal springs
+along position axes (``cartesian``/``pose`` tasks, e.g. ur5 and jaco2), which the C program
+applies as an external wrench at the tool site every physics substep, as ``Plant._apply`` does
+(force along the axis, the torque (p_site - p_com) x F about the tool body's centre of mass, in
+``xfrc_applied``).
 """
 
 from __future__ import annotations
@@ -25,31 +36,56 @@ import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from phforce.errors import PhforceError
 from phforce.spec import PLANES, RobotSpec, load_spec
 
-#: Task types whose environment (the elastic chain) is a MuJoCo tendon, exportable as MJCF.
-EXPORTABLE_TASKS = ("polar", "spherical")
+if TYPE_CHECKING:
+    from phforce.plant import Plant
+
+#: Task types whose plant can be exported: the elastic chain (a MuJoCo tendon) and the axis
+#: springs (numerics the C program applies as a wrench).
+EXPORTABLE_TASKS = ("polar", "spherical", "cartesian", "pose")
+_AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
 
 
-def plant_numerics(spec: RobotSpec, q0: np.ndarray) -> dict[str, list[float]]:
-    """The ``<custom><numeric>`` fields of the exported plant (see the module docstring)."""
+def plant_numerics(
+    spec: RobotSpec, q0: np.ndarray, plant: Plant | None = None
+) -> dict[str, list[float]]:
+    """The ``<custom><numeric>`` fields of the exported plant (see the module docstring).
+
+    ``plant`` (the spec's :class:`~phforce.plant.Plant`) is needed for axis-spring plants (the
+    task frame's placement and the stiffness polynomial come from it).
+    """
+    from phforce.plant import environment_kind
+
     sim = spec.simulation
     offset = list(sim.force_offset) if sim is not None else [0.0] * spec.m
     push = [0.0, 0.0, 0.0, 0.0, 0.0]
     if sim is not None and sim.push_duration_s > 0 and any(v != 0 for v in sim.push_force):
         push = [sim.push_time_s, sim.push_duration_s, *sim.push_force]
-    dims = list(PLANES[spec.task.plane]) if spec.task.kind == "polar" else [0, 1, 2]
-    return {
+    out = {
         "phf_force_offset": [float(v) for v in offset],
         "phf_q0": [float(v) for v in q0],
-        "phf_dims": [float(v) for v in dims],
         "phf_push": [float(v) for v in push],
         "phf_period": [float(spec.period_s)],
     }
+    if environment_kind(spec) == "chain":
+        dims = list(PLANES[spec.task.plane]) if spec.task.kind == "polar" else [0, 1, 2]
+        out["phf_dims"] = [float(v) for v in dims]
+        return out
+    env = spec.environment
+    if plant is None or env is None:
+        raise PhforceError(f"spec '{spec.name}': axis-spring numerics need the plant")
+    rot = np.asarray(plant.data.xmat[plant.frame_body], dtype=float).reshape(3, 3)
+    axes = [rot[:, _AXIS_INDEX[c]] for c in spec.task.names[: spec.m]]
+    out["phf_spring"] = [float(env.stiffness), float(env.rest_length), *plant.stiffness_poly]
+    out["phf_axes"] = [float(v) for a in axes for v in a]
+    out["phf_origin"] = [float(v) for v in plant.data.xpos[plant.frame_body]]
+    return out
 
 
 @contextmanager
@@ -77,13 +113,15 @@ def _capturing_specs() -> Iterator[list]:
 
 def plant_xml(spec: RobotSpec, q0: np.ndarray | None = None) -> str:
     """The MJCF text of the spec's plant with the numerics; q0 defaults to the target config."""
-    from phforce.plant import Plant
+    from phforce.plant import Plant, environment_kind
 
-    if spec.task.kind not in EXPORTABLE_TASKS or spec.m != 1:
+    if spec.task.kind not in EXPORTABLE_TASKS:
         raise PhforceError(
-            f"spec '{spec.name}': only elastic-chain plants ({', '.join(EXPORTABLE_TASKS)} tasks, "
-            f"m = 1) can be exported as MJCF, not task '{spec.task.kind}' with m = {spec.m}"
+            f"spec '{spec.name}': only elastic-chain and axis-spring plants "
+            f"({', '.join(EXPORTABLE_TASKS)} tasks) can be exported as MJCF, not task "
+            f"'{spec.task.kind}'"
         )
+    environment_kind(spec)  # PhforceError for environments the plant cannot model
     if q0 is None:
         from phforce.demo import target_configuration
         from phforce.reference import Reference
@@ -97,7 +135,7 @@ def plant_xml(spec: RobotSpec, q0: np.ndarray | None = None) -> str:
     mspec = getattr(plant, "mjspec", None) or (made[-1] if made else None)
     if mspec is None:
         raise PhforceError("the MuJoCo plant did not come from MjSpec.from_file; cannot export")
-    for name, data in plant_numerics(spec, q0).items():
+    for name, data in plant_numerics(spec, q0, plant).items():
         mspec.add_numeric(name=name, size=len(data), data=data)
     mspec.compile()
     return mspec.to_xml()

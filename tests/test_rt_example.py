@@ -1,8 +1,10 @@
 """examples/rt_loop: the generated controller in a fixed-period C loop against MuJoCo's C library.
 
 Builds the example with its own Makefile (strict C99, the one-folder bundle, libmujoco from the
-mujoco wheel, rpath), runs it 2 s at 1 ms and at 4 ms in real time, checks the control result
-against the Python plant, and runs it under valgrind memcheck and with ASan/UBSan.
+mujoco wheel, rpath) for planar_elbow (the elastic chain) and ur5 (the axis spring applied as a
+wrench at the tool site), runs each 2 s at 1 ms and at 4 ms in real time, checks the control
+result against the Python plant, and runs planar_elbow under valgrind memcheck and with
+ASan/UBSan. The ur5 build takes about 15 s (its 280 kB of generated laws at -O2).
 """
 
 from __future__ import annotations
@@ -19,21 +21,26 @@ import numpy as np
 import pytest
 
 from phforce.binding import CController
-from phforce.demo import target_configuration
+from phforce.codegen.build import compiler
 from phforce.paths import REPO_ROOT
 from phforce.plant import Plant, simulate
+from phforce.spec import load_spec
 
 EXAMPLE = REPO_ROOT / "examples" / "rt_loop"
 MUJOCO_DIR = Path(mujoco.__file__).parent
 SANITIZE = "-fsanitize=address,undefined -fno-sanitize-recover=all"
+#: The robots the loop tests run: the chain plant and the axis-spring plant.
+ROBOTS = ("planar_elbow", "ur5")
 
 
 def make_example(build: Path, robot: str = "planar_elbow", san: str = "", opt: str = "-O2"):
-    """Build examples/rt_loop into ``build``; return (program, plant xml)."""
+    """Build examples/rt_loop into ``build`` (position-independent objects, in parallel); return
+    (program, plant xml)."""
     if shutil.which("make") is None:
         pytest.fail("make is needed to build examples/rt_loop")
     cmd = [
         "make",
+        f"-j{os.cpu_count() or 1}",
         "-C",
         str(EXAMPLE),
         f"ROBOT={robot}",
@@ -43,15 +50,42 @@ def make_example(build: Path, robot: str = "planar_elbow", san: str = "", opt: s
         f"MUJOCO_DIR={MUJOCO_DIR}",
         f"SAN={san}",
         f"OPT={opt}",
+        "EXTRA_CFLAGS=-fPIC",
     ]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     return build / "rt_loop", build / f"{robot}_plant.xml"
 
 
+def shared_library(prog: Path, robot: str) -> Path:
+    """The example's controller objects (the ones rt_loop links) as a shared library for ctypes."""
+    out = prog.parent / f"lib{robot}.so"
+    if not out.is_file():
+        objs = sorted(str(o) for o in (prog.parent / "obj").glob("*.o"))
+        cmd = [compiler(), "-shared", *objs, "-o", str(out), "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stderr
+    return out
+
+
+_BUILT: dict[str, tuple[Path, Path]] = {}
+
+
+def built(robot: str, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """The example for ``robot``, built once per session."""
+    if robot not in _BUILT:
+        _BUILT[robot] = make_example(tmp_path_factory.mktemp(f"rt_loop_{robot}"), robot)
+    return _BUILT[robot]
+
+
 @pytest.fixture(scope="module")
 def example(tmp_path_factory) -> tuple[Path, Path]:
-    return make_example(tmp_path_factory.mktemp("rt_loop"))
+    return built("planar_elbow", tmp_path_factory)
+
+
+@pytest.fixture(scope="module", params=ROBOTS)
+def robot_example(request, tmp_path_factory) -> tuple[str, Path, Path]:
+    return (request.param, *built(request.param, tmp_path_factory))
 
 
 def run_loop(prog: Path, xml: Path, *args: str, wrapper: list[str] | None = None) -> dict:
@@ -70,30 +104,41 @@ def test_the_binary_needs_no_library_path(example):
 
 
 @pytest.mark.parametrize("period", [0.001, 0.004])
-def test_loop_runs_in_real_time_and_reports_latency(example, period):
-    prog, xml = example
+def test_loop_runs_in_real_time_and_reports_latency(robot_example, period):
+    robot, prog, xml = robot_example
     res = run_loop(prog, xml, "--period", str(period), "--duration", "2")
+    assert res["robot"] == robot
     assert res["steps"] == round(2 / period) and res["period_s"] == period
     assert res["status"]["fault"] == 0
     for key in ("latency_us", "wakeup_lateness_us", "period_jitter_us", "monitor_latency_us"):
         s = res[key]
         assert 0 <= s["median"] <= s["p99"] <= s["max"] < 1e6, (key, s)
     assert 0 < res["latency_us"]["median"] < 0.1 * period * 1e6  # far below the period
-    assert res["force_error_final_N"] < 0.2  # converging to f* = 10 N (robust law)
+    # converging to f* = 10 N (robust law; ur5: still settling from the 6-digit q0 at 2 s)
+    assert res["force_error_final_N"] < 0.2
     assert res["monitor"]["flagged"] == 0 and res["monitor"]["jcl_final"] < 0.5
 
 
-def test_c_loop_matches_the_python_plant(example, spec, ref, lib):
-    """Same plant (exported MJCF) and controller: the C loop reproduces the Python closed loop."""
-    prog, xml = example
-    res = run_loop(prog, xml, "--period", "0.004", "--duration", "2", "--free-run")
-    c = CController(lib, spec.name, "robust")
-    q0 = target_configuration(spec, ref)
-    sim = simulate(Plant(spec), lambda t, q, qd, f: c.step(q, qd, f, 0.004), q0, 2.0, 0.004)
+def test_c_loop_matches_the_python_plant(robot_example):
+    """Same plant (exported MJCF) and controller: the C loop reproduces the Python closed loop.
+
+    Both start from the q0 the MJCF holds (6 significant digits); the MJCF's body placements and
+    inertias are rounded to 6 digits too (the Python plant's come from the URDF), and the ur5
+    spring is applied by each side's own code. The controller is the same objects (the
+    example's, linked into a shared library for ctypes). Measured: the final force errors agree
+    to 2e-10 relative on ur5 (1e-7 on jaco2).
+    """
+    robot, prog, xml = robot_example
+    spec = load_spec(robot)
+    period = spec.period_s
+    res = run_loop(prog, xml, "--period", str(period), "--duration", "2", "--free-run")
+    c = CController(shared_library(prog, robot), spec.name, "robust")
+    q0 = np.array(mujoco.MjModel.from_xml_path(str(xml)).numeric("phf_q0").data)
+    sim = simulate(Plant(spec), lambda t, q, qd, f: c.step(q, qd, f, period), q0, 2.0, period)
     last = sim.t >= 1.0 - 1e-9
     py = float(np.mean(np.abs(sim.f[last, 0] - spec.f_star[0])))
-    # the exported MJCF writes q0 with 6 significant digits: agreement to about 1e-5 relative
-    assert res["force_error_final_N"] == pytest.approx(py, rel=1e-3)
+    assert res["force_error_final_N"] == pytest.approx(py, rel=1e-6)
+    assert res["status"]["fault"] == 0
 
 
 def test_valgrind_memcheck_is_clean(example):

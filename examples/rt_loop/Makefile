@@ -2,7 +2,13 @@
 #
 #   make                      # build build/rt_loop and export build/planar_elbow_plant.xml
 #   make run PERIOD=0.001     # 10 s at 1 ms against MuJoCo, prints latency and jitter
+#   make -j4 ROBOT=ur5 BUILD=build-ur5 run PERIOD=0.004   # the UR5 (or jaco2): generated/<robot>,
+#                             # its axis-spring plant (build-ur5/ur5_plant.xml); 15 s to build at -j1
 #   make ROBOT=ur5 BUILD=build-ur5 SAN="-fsanitize=address,undefined" ...
+#
+# Every runtime/src/*.c is compiled in (controller.c, estimators.c, monitor.c, law_general.c and
+# linalg.c, which the kernels-path robots ur5 and jaco2 need: <robot>_model.c calls
+# phf_kernels_law_standard, _terms, _energy), as codegen/build.py does for the Python binding.
 #
 # To embed the controller in your own project, copy this Makefile (or the bundle it makes):
 # `make bundle` puts everything the controller needs in $(BUNDLE): include/ (phforce.h,
@@ -11,7 +17,8 @@
 # -std=c99 -I $(BUNDLE)/include, link with -lm. No other dependency: MuJoCo is only the simulated
 # robot of this example.
 #
-# Variables (override on the command line):
+# Variables (override on the command line; EXTRA_CFLAGS: more compiler flags, e.g. -fPIC to link
+# the same objects into a shared library as well):
 ROBOT      ?= planar_elbow
 PHFORCE    ?= ../..
 PYTHON     ?= $(PHFORCE)/.venv/bin/python
@@ -20,6 +27,7 @@ BUILD      ?= build
 CC         ?= cc
 OPT        ?= -O2
 SAN        ?=
+EXTRA_CFLAGS ?=
 PERIOD     ?=
 DURATION   ?= 10
 RUN_ARGS   ?=
@@ -31,6 +39,8 @@ MUJOCO_LIB := $(firstword $(wildcard $(MUJOCO_DIR)/libmujoco.so*))
 PLANT      := $(BUILD)/$(ROBOT)_plant.xml
 CTRL_SRC   := $(wildcard $(PHFORCE)/runtime/src/*.[ch]) $(wildcard $(GEN)/*.c)
 CTRL_HDR   := $(wildcard $(PHFORCE)/runtime/include/*.h) $(wildcard $(GEN)/*.h)
+CTRL_OBJ   := $(addprefix $(BUILD)/obj/,$(notdir $(patsubst %.c,%.o,$(filter %.c,$(CTRL_SRC)))))
+CFLAGS_ALL := $(STRICT) $(OPT) -g $(SAN) $(EXTRA_CFLAGS)
 
 .PHONY: all bundle run clean FORCE
 all: $(BUILD)/rt_loop $(PLANT)
@@ -50,17 +60,19 @@ $(BUNDLE)/.stamp: $(CTRL_SRC) $(CTRL_HDR) $(BUNDLE)/files.txt
 	touch $@
 FORCE:
 
-# the controller as a static library, strict C99
-$(BUILD)/libphforce_$(ROBOT).a: $(BUNDLE)/.stamp
-	mkdir -p $(BUILD)/obj
-	cd $(BUILD)/obj && for f in $(abspath $(BUNDLE))/src/*.c; do \
-	  $(CC) $(STRICT) $(OPT) -g $(SAN) -I $(abspath $(BUNDLE))/include -c $$f || exit 1; done
-	ar rcs $@ $(BUILD)/obj/*.o
+# the controller as a static library, strict C99; one object per source (make -j builds them in
+# parallel: the 6-DOF arms' generated laws take seconds each)
+$(BUILD)/obj/%.o: $(BUNDLE)/.stamp
+	@mkdir -p $(BUILD)/obj
+	$(CC) $(CFLAGS_ALL) -I $(BUNDLE)/include -c $(BUNDLE)/src/$*.c -o $@
+$(BUILD)/libphforce_$(ROBOT).a: $(CTRL_OBJ)
+	rm -f $@
+	ar rcs $@ $(CTRL_OBJ)
 
 # MuJoCo's headers are not -pedantic clean: they come in with -isystem (their warnings off)
 $(BUILD)/rt_loop: main.c $(BUILD)/libphforce_$(ROBOT).a
 	@test -n "$(MUJOCO_LIB)" || (echo "no libmujoco in '$(MUJOCO_DIR)': set MUJOCO_DIR" && false)
-	$(CC) $(STRICT) $(OPT) -g $(SAN) -I $(BUNDLE)/include -isystem $(MUJOCO_DIR)/include \
+	$(CC) $(CFLAGS_ALL) -I $(BUNDLE)/include -isystem $(MUJOCO_DIR)/include \
 	  -DPHF_ROBOT_MODEL_H='"$(ROBOT)_model.h"' -DPHF_ROBOT_MODEL_FN=$(ROBOT)_model \
 	  main.c $(BUILD)/libphforce_$(ROBOT).a $(MUJOCO_LIB) -Wl,-rpath,$(MUJOCO_DIR) -lm -o $@
 

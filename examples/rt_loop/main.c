@@ -5,10 +5,19 @@
  *   rt_loop PLANT.xml [--period S] [--duration S] [--mode robust|standard] [--json FILE]
  *                     [--free-run] [--fifo PRIO] [--d-hat N] [--quiet]
  *
- * PLANT.xml is written by `phforce export-plant SPEC PLANT.xml`: the robot, its joint damping, the
- * elastic chain (a spatial tendon) and the force sensor, with <custom><numeric> fields for what
- * the plant applies at run time (phf_force_offset, phf_q0, phf_dims, phf_push, phf_period; see
- * phforce/export.py). The plant here mirrors phforce/plant.py step by step.
+ * PLANT.xml is written by `phforce export-plant SPEC PLANT.xml`: the robot, its joint damping,
+ * gravity, the force sensor and, for the chain tasks, the elastic chain (a spatial tendon), with
+ * <custom><numeric> fields for what the plant applies at run time (phf_force_offset, phf_q0,
+ * phf_push, phf_period; phf_dims for the chain; phf_spring, phf_axes, phf_origin for the axis
+ * springs of the 6-DOF arms; see phforce/export.py). The plant here mirrors phforce/plant.py step
+ * by step. Two environments:
+ *   chain (a tendon phf_chain in the model; planar_elbow): MuJoCo applies it, r = the distance
+ *     from phf_anchor to phf_tool over the axes phf_dims;
+ *   axis spring (phf_spring; ur5, jaco2): r = g' (p - o), g = phf_axes, o = phf_origin, p the
+ *     tool site; every physics substep the spring force F = -(k e + k2 e^2 + k3 e^3) g,
+ *     e = r - L0, is applied at the tool site through xfrc_applied of the tool body (which acts
+ *     at the body's centre of mass: torque (p - p_com) x F), as Plant._apply does.
+ * Both read the force as f = g' R_site s, g = dr/dp (unit), s the force sensor reading.
  *
  * The loop: wait for the absolute deadline (clock_nanosleep, CLOCK_MONOTONIC, TIMER_ABSTIME),
  * read q, qdot and the force, run phf_step (timed), run the passivity monitor (timed), then let
@@ -48,6 +57,9 @@ typedef struct {
     int n, m_r;
     int tool_site, anchor_site, tool_body, sensor_adr;
     int dims[3], n_dims;
+    int axis_spring;          /* 1: the axis spring below, 0: the chain (a MuJoCo tendon) */
+    double spring[4];         /* k (N/m), L0 (m), k2, k3 */
+    double axis[3], origin[3]; /* g (world, unit) and the task frame's origin o */
     double offset;            /* calibration error d along r (N) */
     double tau[PHF_MAX_N];    /* held torque */
     double *jacp;             /* 3 x nv, allocated once */
@@ -63,12 +75,22 @@ static const double *numeric(const mjModel *m, const char *name, int size) {
     return m->numeric_data + m->numeric_adr[id];
 }
 
-/* unit vector from the anchor to the tool over the distance's axes; returns r */
+/* u = dr/dp (a unit vector, world frame) at the current kinematics; returns r. Chain: from the
+ * anchor to the tool over the distance's axes; axis spring: the axis g, r = g' (p - o). */
 static double unit_r(const plant *p, double u[3]) {
     const double *tool = p->d->site_xpos + 3 * p->tool_site;
-    const double *anchor = p->d->site_xpos + 3 * p->anchor_site;
+    const double *anchor;
     double r2 = 0.0, r;
     int i;
+    if (p->axis_spring) {
+        r = 0.0;
+        for (i = 0; i < 3; ++i) {
+            u[i] = p->axis[i];
+            r += p->axis[i] * (tool[i] - p->origin[i]);
+        }
+        return r;
+    }
+    anchor = p->d->site_xpos + 3 * p->anchor_site;
     u[0] = u[1] = u[2] = 0.0;
     for (i = 0; i < p->n_dims; ++i) {
         double dx = tool[p->dims[i]] - anchor[p->dims[i]];
@@ -80,18 +102,35 @@ static double unit_r(const plant *p, double u[3]) {
     return r;
 }
 
-/* qfrc_applied = tau + d J_pos' u_r (current kinematics); the push inside its window */
+/* qfrc_applied = tau + d J_pos' u_r (current kinematics); the axis spring's wrench at the tool
+ * site and the push inside its window (xfrc_applied of the tool body, at its centre of mass) */
 static void apply(plant *p) {
     double u[3];
     int j;
-    unit_r(p, u);
+    double r = unit_r(p, u);
     mj_jacSite(p->m, p->d, p->jacp, NULL, p->tool_site);
     for (j = 0; j < p->n; ++j) {
         double g = u[0] * p->jacp[j] + u[1] * p->jacp[p->m->nv + j] +
                    u[2] * p->jacp[2 * p->m->nv + j];
         p->d->qfrc_applied[j] = p->tau[j] + p->offset * g;
     }
-    if (p->push_k1 > p->push_k0) {
+    if (p->axis_spring) {
+        const double *tool = p->d->site_xpos + 3 * p->tool_site;
+        const double *com = p->d->xipos + 3 * p->tool_body;
+        double *xfrc = p->d->xfrc_applied + 6 * p->tool_body;
+        double e = r - p->spring[1], mag, F[3], a[3];
+        int on = p->push_k0 <= p->k && p->k < p->push_k1;
+        mag = -e * (p->spring[0] + e * (p->spring[2] + e * p->spring[3]));
+        for (j = 0; j < 3; ++j) {
+            F[j] = mag * u[j];
+            a[j] = tool[j] - com[j];
+        }
+        xfrc[3] = a[1] * F[2] - a[2] * F[1]; /* (p - p_com) x F */
+        xfrc[4] = a[2] * F[0] - a[0] * F[2];
+        xfrc[5] = a[0] * F[1] - a[1] * F[0];
+        for (j = 0; j < 3; ++j) xfrc[j] = F[j] + (on ? p->push[j] : 0.0);
+        p->push_on = on;
+    } else if (p->push_k1 > p->push_k0) {
         int on = p->push_k0 <= p->k && p->k < p->push_k1;
         if (on != p->push_on) {
             for (j = 0; j < 3; ++j)
@@ -188,7 +227,7 @@ int main(int argc, char **argv) {
     double *work;
     double q[PHF_MAX_N], qd[PHF_MAX_N], f[PHF_MAX_M], tau[PHF_MAX_N];
     double *lat, *mon_lat, *late, *jit;
-    const double *q0, *off, *dims, *push, *f_star;
+    const double *q0, *off, *dims, *push, *f_star, *spring, *axis, *origin;
     long steps, k, status_ok = 0, status_limited = 0, status_fault = 0, overruns = 0;
     long last_second, first_fault = -1;
     int substeps, i, exit_code = 0, sensor;
@@ -239,14 +278,19 @@ int main(int argc, char **argv) {
     q0 = numeric(m, "phf_q0", model->n);
     off = numeric(m, "phf_force_offset", model->m);
     push = numeric(m, "phf_push", 5);
+    spring = numeric(m, "phf_spring", 4);
+    axis = numeric(m, "phf_axes", 3);
+    origin = numeric(m, "phf_origin", 3);
+    p.axis_spring = mj_name2id(m, mjOBJ_TENDON, "phf_chain") < 0 && spring != NULL;
     dims = numeric(m, "phf_dims", 2);
     p.n_dims = 2;
     if (dims == NULL) {
         dims = numeric(m, "phf_dims", 3);
         p.n_dims = 3;
     }
-    if (p.tool_site < 0 || p.anchor_site < 0 || sensor < 0 || q0 == NULL || off == NULL ||
-        push == NULL || dims == NULL || m->nv != model->n || m->nq != model->n || model->m != 1) {
+    if (p.tool_site < 0 || sensor < 0 || q0 == NULL || off == NULL || push == NULL ||
+        (p.axis_spring ? axis == NULL || origin == NULL : p.anchor_site < 0 || dims == NULL) ||
+        m->nv != model->n || m->nq != model->n || model->m != 1) {
         fprintf(stderr, "rt_loop: %s is not a phforce plant for %s (n = %d, m = 1; see "
                         "`phforce export-plant`)\n", xml, model->name, model->n);
         mj_deleteModel(m);
@@ -259,7 +303,13 @@ int main(int argc, char **argv) {
         mj_deleteModel(m);
         return 2;
     }
-    for (i = 0; i < p.n_dims; ++i) p.dims[i] = (int)dims[i];
+    if (p.axis_spring) {
+        memcpy(p.spring, spring, sizeof(p.spring));
+        memcpy(p.axis, axis, sizeof(p.axis));
+        memcpy(p.origin, origin, sizeof(p.origin));
+    } else {
+        for (i = 0; i < p.n_dims; ++i) p.dims[i] = (int)dims[i];
+    }
     p.tool_body = m->site_bodyid[p.tool_site];
     p.sensor_adr = m->sensor_adr[sensor];
     p.offset = off[0];
