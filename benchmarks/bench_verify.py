@@ -92,10 +92,15 @@ def bench_robot(robot: str, samples: int, runs: int, workers: int, tmp: Path) ->
         else None,
         f"{k}.all_checks_passed": bool(passed),
     }
+    best = med
     if par:
         out[f"{k}.parallel_workers"] = workers
         out[f"{k}.parallel_checks_s_median"] = round(statistics.median(par), 3)
         out[f"{k}.parallel_states_per_s_median"] = round(samples / statistics.median(par), 1)
+        best = min(med, statistics.median(par))
+    # the headline: the faster of one process and the pool (medians of the runs)
+    out[f"{k}.seconds"] = round(best, 3)
+    out[f"{k}.states_per_s"] = round(samples / best, 1)
     return out
 
 

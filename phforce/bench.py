@@ -21,8 +21,12 @@ from pathlib import Path
 from phforce.errors import CheckFailed, PhforceError
 from phforce.paths import REPO_ROOT
 
-#: The parts, in the order they run: the phforce step time first, then the Pinocchio baseline.
+#: The parts run by default, in order: the phforce step time first, then the Pinocchio baseline.
 PARTS = ("step", "pinocchio")
+#: Parts run only when named (``phforce bench verify``): the throughput of ``phforce verify``'s
+#: proof checks (``benchmarks/bench_verify.py``: 1e5 states per robot, a few minutes; keys
+#: ``verify.<robot>.states_per_s`` and the rest, ``verify.goal_met``).
+OPTIONAL_PARTS = ("verify",)
 
 
 def bench_dir() -> Path:
@@ -39,14 +43,16 @@ def run_bench(
     extra: dict[str, list[str]] | None = None,
     log: Callable[[str], None] = lambda _msg: None,
 ) -> dict[str, object]:
-    """Run the named parts (default: every part whose script exists); return the merged JSON.
+    """Run the named parts (default: those of PARTS whose script exists; OPTIONAL_PARTS only
+    when named); return the merged JSON.
 
     ``extra`` maps a part to additional command-line arguments for its script.
     """
     chosen = parts or list(PARTS)
-    unknown = [p for p in chosen if p not in PARTS]
+    known = PARTS + OPTIONAL_PARTS
+    unknown = [p for p in chosen if p not in known]
     if unknown:
-        raise PhforceError(f"unknown bench part(s) {unknown}; known: {', '.join(PARTS)}")
+        raise PhforceError(f"unknown bench part(s) {unknown}; known: {', '.join(known)}")
     doc: dict[str, object] = {}
     ran, missing, failed = [], [], []
     t0 = time.perf_counter()

@@ -189,6 +189,28 @@ def test_batch_reference_is_generic_over_the_shipped_robots(robot):
             np.testing.assert_allclose(bt.g[i], ref.gravity(states.q[i]), atol=1e-10)
 
 
+@pytest.mark.parametrize("robot", shipped_robots())
+def test_array_kinematics_equal_the_per_sample_pinocchio_path(robot, monkeypatch):
+    """The spatial algebra on arrays (revolute trees) equals the per-sample CRBA path it falls
+    back to, and reference_batch's blocks concatenate to the unblocked result."""
+    ref = Reference(load_spec(robot))
+    q = pc.sample_batch(ref.spec, 30, seed=3).q
+    qdot = pc.sample_batch(ref.spec, 30, seed=4).qdot
+    fast = pc._pinocchio_batch(ref, q)
+    whole = pc.reference_batch(ref, q, qdot)
+    monkeypatch.setattr(pc, "REFERENCE_BLOCK", 7)
+    blocked = pc.reference_batch(ref, q, qdot)
+    monkeypatch.setattr(pc, "_tree_kinematics", lambda *_a: None)
+    slow = pc._pinocchio_batch(ref, q)
+    assert sorted(fast) == sorted(slow)
+    for name, want in slow.items():
+        tol = 1e-12 * max(1, np.abs(want).max())
+        np.testing.assert_allclose(fast[name], want, rtol=0, atol=tol, err_msg=f"{robot}: {name}")
+    for name in ("x", "dJ", "dM", "T", "dT", "C_skew", "g"):
+        np.testing.assert_allclose(getattr(blocked, name), getattr(whole, name), rtol=0,
+                                   atol=1e-12 * max(1, np.abs(getattr(whole, name)).max()))
+
+
 def test_parallel_residuals_equal_the_serial_ones(spec, ref, lib, evaluation):
     states = evaluation.states.take(slice(0, 1500))
     serial = pc.batch_residuals(pc.evaluate_batch(spec, CController(lib, spec.name), ref, states))
