@@ -29,12 +29,11 @@ REPO = HERE.parent
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
-import numpy as np  # noqa: E402
 
 from phforce.binding import CController  # noqa: E402
 from phforce.kernels import check_jacobi_convergence  # noqa: E402
 from phforce.pipeline import build_robot  # noqa: E402
-from phforce.proofcheck import run_checks  # noqa: E402
+from phforce.proofcheck import compare_laws_and_terms, run_checks  # noqa: E402
 from phforce.reference import Reference  # noqa: E402
 from phforce.spec import ROBOTS_DIR, RobotSpec, load_spec  # noqa: E402
 
@@ -50,34 +49,8 @@ def planar_kernels_spec(tmp: Path) -> Path:
 
 
 def c_vs_numpy(spec: RobotSpec, lib: Path, states: int, seed: int = 0) -> dict[str, float]:
-    ref = Reference(spec)
-    rob, std = CController(lib, spec.name, "robust"), CController(lib, spec.name, "standard")
-    params = np.array(spec.params_vector())
-    rng = np.random.default_rng(seed)
-    worst: dict[str, float] = {}
-
-    def rel(a: np.ndarray, b: np.ndarray) -> float:
-        return float(np.linalg.norm(a - b) / max(np.linalg.norm(b), 1e-300))
-
-    for _ in range(states):
-        q = rng.uniform(spec.q_min, spec.q_max)
-        qd = rng.normal(size=spec.n)
-        f = np.array(spec.f_star) + rng.normal(0, 3, spec.m)
-        fd, sg = rng.normal(0, 5, spec.m), rng.normal(0, 5, spec.m)
-        t = ref.terms(q, qd)
-        tau, sd = rob.law(q, qd, f, fd, sg)
-        tau_r, sd_r = ref.law_robust(q, qd, f, fd, sg, params, terms=t)
-        errs = {
-            "tau": rel(tau, tau_r),
-            "sigma_dot": rel(sd, sd_r),
-            "tau_standard": rel(std.law_standard(q, qd, f), ref.law_standard(q, qd, f, params)),
-        }
-        c = rob.terms(q, qd)
-        for k in ("x", "J", "M", "T", "pi", "C_skew", "C_sym"):
-            errs[k] = rel(c[k], getattr(t, k))
-        for k, v in errs.items():
-            worst[k] = max(worst.get(k, 0.0), v)
-    return worst
+    """The compiled C against the reference (phforce.proofcheck.compare_laws_and_terms)."""
+    return compare_laws_and_terms(spec, lib, states, seed)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1186,3 +1186,36 @@ def parallel_residuals(
         "fdot": np.concatenate(fdot),
         "sums": sums,
     }
+
+
+def compare_laws_and_terms(
+    spec: RobotSpec, lib: Path, samples: int, seed: int = 0
+) -> dict[str, float]:
+    """Worst relative error of the compiled laws (robust, standard, sigma_dot) and of the model
+    terms (x, J, M, T, pi, C_skew, C_sym) against the NumPy/Pinocchio reference, over
+    ``samples`` states (q in the workspace, qdot ~ N(0, 1), f ~ f* + N(0, 3), fdot, sigma ~
+    N(0, 5))."""
+    ref = Reference(spec)
+    rob, std = CController(lib, spec.name, "robust"), CController(lib, spec.name, "standard")
+    params = np.array(spec.params_vector())
+    rng = np.random.default_rng(seed)
+    worst: dict[str, float] = {}
+    for _ in range(samples):
+        q = rng.uniform(spec.q_min, spec.q_max)
+        qd = rng.normal(size=spec.n)
+        f = np.array(spec.f_star) + rng.normal(0, 3, spec.m)
+        fd, sg = rng.normal(0, 5, spec.m), rng.normal(0, 5, spec.m)
+        t = ref.terms(q, qd)
+        tau, sd = rob.law(q, qd, f, fd, sg)
+        tau_r, sd_r = ref.law_robust(q, qd, f, fd, sg, params, terms=t)
+        errs = {
+            "tau": _rel(tau, tau_r),
+            "sigma_dot": _rel(sd, sd_r),
+            "tau_standard": _rel(std.law_standard(q, qd, f), ref.law_standard(q, qd, f, params)),
+        }
+        c = rob.terms(q, qd)
+        for k in ("x", "J", "M", "T", "pi", "C_skew", "C_sym"):
+            errs[k] = _rel(c[k], getattr(t, k))
+        for k, v in errs.items():
+            worst[k] = max(worst.get(k, 0.0), v)
+    return worst

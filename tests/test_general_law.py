@@ -17,7 +17,7 @@ from phforce.errors import PhforceError
 from phforce.kernels import KERNEL_STATUS, KernelsHandle, check_jacobi_convergence
 from phforce.paths import generated_dir
 from phforce.pipeline import build_robot
-from phforce.proofcheck import run_checks
+from phforce.proofcheck import compare_laws_and_terms, run_checks
 from phforce.reference import Reference
 from phforce.spec import ROBOTS_DIR, load_spec
 
@@ -49,37 +49,9 @@ def planar_k(tmp_path_factory):
     return spec, build_robot(spec, d / "out")
 
 
-def compare_with_reference(spec, lib, samples, seed=0):
-    """Worst relative error of the compiled laws and terms against the reference."""
-    ref = Reference(spec)
-    rob, std = CController(lib, spec.name, "robust"), CController(lib, spec.name, "standard")
-    params = np.array(spec.params_vector())
-    rng = np.random.default_rng(seed)
-    worst: dict[str, float] = {}
-    for _ in range(samples):
-        q = rng.uniform(spec.q_min, spec.q_max)
-        qd = rng.normal(size=spec.n)
-        f = np.array(spec.f_star) + rng.normal(0, 3, spec.m)
-        fd, sg = rng.normal(0, 5, spec.m), rng.normal(0, 5, spec.m)
-        t = ref.terms(q, qd)
-        tau, sd = rob.law(q, qd, f, fd, sg)
-        tau_r, sd_r = ref.law_robust(q, qd, f, fd, sg, params, terms=t)
-        errs = {
-            "tau": _rel(tau, tau_r),
-            "sigma_dot": _rel(sd, sd_r),
-            "tau_standard": _rel(std.law_standard(q, qd, f), ref.law_standard(q, qd, f, params)),
-        }
-        c = rob.terms(q, qd)
-        for k in ("x", "J", "M", "T", "pi", "C_skew", "C_sym"):
-            errs[k] = _rel(c[k], getattr(t, k))
-        for k, v in errs.items():
-            worst[k] = max(worst.get(k, 0.0), v)
-    return worst
-
-
 def test_ur5_c_matches_reference_on_1000_states(ur5):
     spec, built, _ = ur5
-    worst = compare_with_reference(spec, built.library, 1000)
+    worst = compare_laws_and_terms(spec, built.library, 1000)
     assert max(worst.values()) <= 1e-8, worst
 
 
@@ -94,7 +66,7 @@ def test_ur5_proof_checks(ur5):
 def test_planar_elbow_through_the_general_path(planar_k, lib):
     """The kernels path on planar_elbow equals the reference and the shipped closed form."""
     spec, built = planar_k
-    worst = compare_with_reference(spec, built.library, 1000, seed=2)
+    worst = compare_laws_and_terms(spec, built.library, 1000, seed=2)
     assert max(worst.values()) <= 1e-8, worst
     closed = CController(lib, "planar_elbow", "robust")
     general = CController(built.library, spec.name, "robust")
