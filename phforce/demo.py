@@ -178,6 +178,17 @@ def plot_force_error(spec: RobotSpec, runs: dict[str, SimResult], path: Path) ->
     plt.close(fig)
 
 
+def progress_bar(console: Console) -> Progress:
+    """The transient progress bar of the demo's long steps (description, bar, time left)."""
+    return Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        transient=True,
+    )
+
+
 def run_demo(
     robot: str, out_dir: Path, json_path: Path | None, samples: int, console: Console
 ) -> bool:
@@ -195,13 +206,7 @@ def run_demo(
 
     ref = Reference(spec)
     ctrl = CController(build.library, spec.name, "robust")
-    with Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        TimeRemainingColumn(),
-        console=console,
-        transient=True,
-    ) as progress:
+    with progress_bar(console) as progress:
         task = progress.add_task(f"proof checks on {samples} states", total=samples)
         checks = run_checks(
             spec, ctrl, ref, samples=samples, progress=lambda i: progress.update(task, completed=i)
@@ -232,13 +237,7 @@ def run_demo(
 
     q0 = target_configuration(spec, ref)
     runs: dict[str, SimResult] = {}
-    with Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        TimeRemainingColumn(),
-        console=console,
-        transient=True,
-    ) as progress:
+    with progress_bar(console) as progress:
         for mode in ("standard", "robust"):
             runs[mode] = simulate_law(spec, build.library, mode, q0, progress)
     metrics = {mode: run_metrics(spec, sim) for mode, sim in runs.items()}

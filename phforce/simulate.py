@@ -15,10 +15,15 @@ from pathlib import Path
 
 import numpy as np
 from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
 from phforce.binding import CController
-from phforce.demo import angle_error_deg, force_error, run_metrics, target_configuration
+from phforce.demo import (
+    angle_error_deg,
+    force_error,
+    progress_bar,
+    run_metrics,
+    target_configuration,
+)
 from phforce.errors import PhforceError
 from phforce.estimators import EstimatorConfig, SecantEstimator
 from phforce.pipeline import build_robot
@@ -89,13 +94,7 @@ def run(
         return step(q, qdot, f, period)
 
     q0 = target_configuration(spec, ref)
-    with Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        TimeRemainingColumn(),
-        console=console or Console(),
-        transient=True,
-    ) as progress:
+    with progress_bar(console or Console()) as progress:
         task = progress.add_task(
             f"{spec.name}: {controller} law, {backend} backend, {duration:g} s", total=1.0
         )
