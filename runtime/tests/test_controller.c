@@ -11,17 +11,7 @@
 #include <stdio.h>
 #include <string.h>
 
-static int passed = 0, failed = 0;
-
-#define CHECK(cond)                                                            \
-    do {                                                                       \
-        if (cond) {                                                            \
-            ++passed;                                                          \
-        } else {                                                               \
-            ++failed;                                                          \
-            fprintf(stderr, "%s:%d: check failed: %s\n", __FILE__, __LINE__, #cond); \
-        }                                                                      \
-    } while (0)
+#include "check.h"
 
 /* fake robust law: tau = q + 2 qdot + [f + fdot + sigma; 0] * params[0]; sigma_dot = params[1] */
 static int fake_law(const double **arg, double **res, phf_int *iw, double *w, int mem) {

@@ -12,17 +12,7 @@
 #include "linalg.h"
 #include "phforce_linalg.h"
 
-static int passed = 0, failed = 0;
-
-#define CHECK(cond)                                                                   \
-    do {                                                                              \
-        if (cond) {                                                                   \
-            ++passed;                                                                 \
-        } else {                                                                      \
-            ++failed;                                                                 \
-            fprintf(stderr, "%s:%d: check failed: %s\n", __FILE__, __LINE__, #cond); \
-        }                                                                             \
-    } while (0)
+#include "check.h"
 
 #define MAXN 8
 #define IDX(i, j, n) ((i) + (j) * (n))
