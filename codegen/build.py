@@ -9,6 +9,8 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
+import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from phforce.errors import BuildError
@@ -55,32 +57,40 @@ def generated_sources(gen_dir: Path) -> list[Path]:
 
 
 def compile_shared(gen_dir: Path, out: Path, opt: str = "-O2") -> Path:
-    """Compile ``gen_dir``'s C with the runtime into the shared library ``out``; return ``out``."""
+    """Compile ``gen_dir``'s C with the runtime into the shared library ``out``; return ``out``.
+
+    Each translation unit is compiled on its own, on up to one process per CPU at once (the
+    CasADi kernels are by far the largest: most of the time of a 6-DOF build), then linked.
+    """
     srcs = generated_sources(gen_dir)
     if not srcs:
         raise BuildError(f"no generated C in {gen_dir}")
     out.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [
-        compiler(),
-        *STRICT_FLAGS,
-        opt,
-        "-fPIC",
-        "-shared",
-        "-I",
-        str(runtime_dir() / "include"),
-        "-I",
-        str(gen_dir),
-        *map(str, srcs),
-        *map(str, runtime_sources()),
-        "-o",
-        str(out),
-        "-lm",
-    ]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise BuildError(
-            f"compiling {gen_dir.name} failed ({' '.join(cmd[:6])} ...):\n{proc.stderr.strip()}"
-        )
+    flags = [*STRICT_FLAGS, opt, "-fPIC", "-I", str(runtime_dir() / "include"), "-I", str(gen_dir)]
+    units = [*srcs, *runtime_sources()]
+    with tempfile.TemporaryDirectory(prefix="phforce-build-") as tmp:
+        objs = [Path(tmp) / f"{i:02d}_{src.stem}.o" for i, src in enumerate(units)]
+        jobs = [
+            [compiler(), *flags, "-c", str(src), "-o", str(obj)]
+            for src, obj in zip(units, objs, strict=True)
+        ]
+        # the largest first, so that the parallel compiles end together
+        order = sorted(range(len(units)), key=lambda i: -units[i].stat().st_size)
+        workers = max(1, min(len(jobs), os.cpu_count() or 1))
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            procs = list(
+                pool.map(lambda i: subprocess.run(jobs[i], capture_output=True, text=True), order)
+            )
+        for i, proc in zip(order, procs, strict=True):
+            if proc.returncode != 0:
+                raise BuildError(
+                    f"compiling {gen_dir.name} failed at {units[i].name} "
+                    f"({' '.join(jobs[i][:6])} ...):\n{proc.stderr.strip()}"
+                )
+        link = [compiler(), "-shared", *map(str, objs), "-o", str(out), "-lm"]
+        proc = subprocess.run(link, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise BuildError(f"linking {out.name} failed:\n{proc.stderr.strip()}")
     return out
 
 

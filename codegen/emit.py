@@ -32,6 +32,36 @@ STAMP = (
 
 UNUSED_PRAGMA = '#pragma GCC diagnostic ignored "-Wunused-parameter"\n'
 
+#: Prologue of ``<robot>_laws.c``: with GCC >= 12 on x86-64 Linux every CasADi function is
+#: built twice, for the x86-64-v3 level (AVX2 and FMA) and for the baseline, and the loader
+#: picks one per process (``target_clones``, an ifunc: the same code on every call). The SX
+#: code is long dependent chains of multiply-adds, which FMA fuses: UR5's kda kernel 2.80 ->
+#: 2.00 us (docs/design-general-n.md). Define PHF_NO_CLONES where ifuncs are not available
+#: (static musl, bare metal) to get the baseline build only. Only the kernels: the runtime's
+#: dense algebra measured slower with AVX2 (the law 6.45 -> 6.85 us), so it stays baseline.
+CLONES_PROLOGUE = (
+    "#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 12 && defined(__x86_64__) && \\\n"
+    "    defined(__linux__) && !defined(PHF_NO_CLONES)\n"
+    '#define PHF_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))\n'
+    "#else\n"
+    "#define PHF_CLONES\n"
+    "#endif\n"
+)
+
+#: how CasADi (3.8) opens the definition of each emitted function
+_CASADI_DEF = "static int casadi_f"
+
+
+def _with_clones(c_text: str, n_functions: int) -> str:
+    """CasADi's C with PHF_CLONES on the definition of each of its ``n_functions`` functions."""
+    found = c_text.count(_CASADI_DEF)
+    if found != n_functions:
+        raise RuntimeError(
+            f"expected {n_functions} CasADi function definitions ('{_CASADI_DEF}...'), found "
+            f"{found}: the CasADi version's C layout changed"
+        )
+    return c_text.replace(_CASADI_DEF, "PHF_CLONES " + _CASADI_DEF)
+
 
 @dataclass(frozen=True)
 class EmitResult:
@@ -238,7 +268,10 @@ def casadi_sources(
         c_text = (Path(tmp) / f"{name}_laws.c").read_text()
         h_text = (Path(tmp) / f"{name}_laws.h").read_text()
     return stamp, {
-        f"{name}_laws.c": stamp + UNUSED_PRAGMA + c_text,
+        f"{name}_laws.c": stamp
+        + UNUSED_PRAGMA
+        + CLONES_PROLOGUE
+        + _with_clones(c_text, len(funcs)),
         f"{name}_laws.h": stamp + h_text,
     }
 
