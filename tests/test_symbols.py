@@ -32,6 +32,10 @@ ALLOWED = {
     "sin", "cos", "tan", "sincos", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh",
     "exp", "expm1", "log", "log1p", "log2", "log10", "pow", "fmod", "erf", "erfc",
 }  # fmt: skip
+#: The ifunc resolvers of the kernels' target_clones (codegen/emit.py, CLONES_PROLOGUE): libgcc's
+#: CPU feature detection (cpuid), run once when the library is loaded, never in a step; and the
+#: linker's GOT symbol they reference.
+ALLOWED |= {"__cpu_indicator_init", "__cpu_features2", "_GLOBAL_OFFSET_TABLE_"}
 
 
 def robots_with_generated_c() -> list[str]:
