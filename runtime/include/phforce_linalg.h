@@ -318,31 +318,43 @@ PHF_LA_INLINE double phf_la_offdiag_i(const int n, const double *a, const double
     return worst == worst ? worst : INFINITY;
 }
 
-/* c = a b */
-PHF_LA_INLINE void phf_la_mm_nn_i(const int n, const double *a, const double *b, double *c) {
+/* c = a b. The products below keep their accumulators in locals (registers once n is a
+ * compile-time constant) and take restrict pointers: the output must not overlap an input. */
+PHF_LA_INLINE void phf_la_mm_nn_i(const int n, const double *restrict a, const double *restrict b,
+                                  double *restrict c) {
     int i, j, k;
     for (j = 0; j < n; ++j) {
-        for (i = 0; i < n; ++i) PHF_AT(c, n, i, j) = 0.0;
+        double acc[PHF_LA_MAX_N];
+        PHF_LA_UNROLL
+        for (i = 0; i < n; ++i) acc[i] = 0.0;
+        PHF_LA_UNROLL
         for (k = 0; k < n; ++k) {
             const double bkj = PHF_AT(b, n, k, j);
-            for (i = 0; i < n; ++i) PHF_AT(c, n, i, j) += PHF_AT(a, n, i, k) * bkj;
+            PHF_LA_UNROLL
+            for (i = 0; i < n; ++i) acc[i] += PHF_AT(a, n, i, k) * bkj;
         }
+        PHF_LA_UNROLL
+        for (i = 0; i < n; ++i) PHF_AT(c, n, i, j) = acc[i];
     }
 }
 
 /* c = a' b */
-PHF_LA_INLINE void phf_la_mm_tn_i(const int n, const double *a, const double *b, double *c) {
+PHF_LA_INLINE void phf_la_mm_tn_i(const int n, const double *restrict a, const double *restrict b,
+                                  double *restrict c) {
     int i, j, k;
     for (j = 0; j < n; ++j)
+        PHF_LA_UNROLL
         for (i = 0; i < n; ++i) {
             double s = 0.0;
+            PHF_LA_UNROLL
             for (k = 0; k < n; ++k) s += PHF_AT(a, n, k, i) * PHF_AT(b, n, k, j);
             PHF_AT(c, n, i, j) = s;
         }
 }
 
 /* c = a' b where the product is known to be symmetric: the upper triangle, mirrored */
-PHF_LA_INLINE void phf_la_mm_tn_sym_i(const int n, const double *a, const double *b, double *c) {
+PHF_LA_INLINE void phf_la_mm_tn_sym_i(const int n, const double *restrict a,
+                                      const double *restrict b, double *restrict c) {
     int i, j, k;
     for (j = 0; j < n; ++j)
         for (i = 0; i <= j; ++i) {
@@ -355,30 +367,49 @@ PHF_LA_INLINE void phf_la_mm_tn_sym_i(const int n, const double *a, const double
 }
 
 /* c = a b' */
-PHF_LA_INLINE void phf_la_mm_nt_i(const int n, const double *a, const double *b, double *c) {
+PHF_LA_INLINE void phf_la_mm_nt_i(const int n, const double *restrict a, const double *restrict b,
+                                  double *restrict c) {
     int i, j, k;
     for (j = 0; j < n; ++j) {
-        for (i = 0; i < n; ++i) PHF_AT(c, n, i, j) = 0.0;
+        double acc[PHF_LA_MAX_N];
+        PHF_LA_UNROLL
+        for (i = 0; i < n; ++i) acc[i] = 0.0;
+        PHF_LA_UNROLL
         for (k = 0; k < n; ++k) {
             const double bjk = PHF_AT(b, n, j, k);
-            for (i = 0; i < n; ++i) PHF_AT(c, n, i, j) += PHF_AT(a, n, i, k) * bjk;
+            PHF_LA_UNROLL
+            for (i = 0; i < n; ++i) acc[i] += PHF_AT(a, n, i, k) * bjk;
         }
+        PHF_LA_UNROLL
+        for (i = 0; i < n; ++i) PHF_AT(c, n, i, j) = acc[i];
     }
 }
 
 /* y = a x */
-PHF_LA_INLINE void phf_la_mv_n_i(const int n, const double *a, const double *x, double *y) {
+PHF_LA_INLINE void phf_la_mv_n_i(const int n, const double *restrict a, const double *restrict x,
+                                 double *restrict y) {
     int i, k;
-    for (i = 0; i < n; ++i) y[i] = 0.0;
-    for (k = 0; k < n; ++k)
-        for (i = 0; i < n; ++i) y[i] += PHF_AT(a, n, i, k) * x[k];
+    double acc[PHF_LA_MAX_N];
+    PHF_LA_UNROLL
+    for (i = 0; i < n; ++i) acc[i] = 0.0;
+    PHF_LA_UNROLL
+    for (k = 0; k < n; ++k) {
+        const double xk = x[k];
+        PHF_LA_UNROLL
+        for (i = 0; i < n; ++i) acc[i] += PHF_AT(a, n, i, k) * xk;
+    }
+    PHF_LA_UNROLL
+    for (i = 0; i < n; ++i) y[i] = acc[i];
 }
 
 /* y = a' x */
-PHF_LA_INLINE void phf_la_mv_t_i(const int n, const double *a, const double *x, double *y) {
+PHF_LA_INLINE void phf_la_mv_t_i(const int n, const double *restrict a, const double *restrict x,
+                                 double *restrict y) {
     int i, k;
+    PHF_LA_UNROLL
     for (i = 0; i < n; ++i) {
         double s = 0.0;
+        PHF_LA_UNROLL
         for (k = 0; k < n; ++k) s += PHF_AT(a, n, k, i) * x[k];
         y[i] = s;
     }

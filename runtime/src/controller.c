@@ -16,12 +16,15 @@
 
 /*
  * Round-robin Jacobi sweeps on G = J'J for n > 2 (phforce_linalg.h): the kernels path's count
- * max(4, n) plus one (G's condition is cond(J)^2). Fixed, so every call takes the same path; an
- * unconverged result only makes the reported bound larger (cond2_jacobi), never smaller. UR5
- * over 200000 random poses with cond(J) <= 2e3: 5 sweeps leave some bounds infinite, 6 at most
- * 2.5e-10 above the converged value, 7 none (docs/design-general-n.md).
+ * max(4, n). Fixed, so every call takes the same path; an unconverged result only makes the
+ * reported bound larger (cond2_jacobi), never smaller. UR5 over 200000 random poses with
+ * cond(J) <= 2e3: 5 sweeps leave some bounds infinite, 6 at most 2.5e-10 above the converged
+ * value (docs/design-general-n.md); `python benchmarks/check_cond_sweeps.py`: over 14314
+ * poses of the +-pi box (half near the elbow singularity) with cond(J) <= 2e3, at most 0.21 x
+ * the accuracy tests/test_cond_general.py asks for, and 1.1e-12 relative where cond(J) <= 100
+ * (UR5's cond_J_max). The seventh sweep this used to run bought nothing measurable.
  */
-#define PHF_COND_SWEEPS(n) ((n) < 4 ? 5 : (n) + 1)
+#define PHF_COND_SWEEPS(n) ((n) < 4 ? 5 : (n))
 
 /* compile-time check: cond2's switch covers every n up to PHF_MAX_N */
 typedef char phf_cond_covers_max_n[(PHF_MAX_N <= 8 && PHF_LA_MAX_N >= PHF_MAX_N) ? 1 : -1];

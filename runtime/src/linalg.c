@@ -67,10 +67,13 @@ void phf_la_mm(int n, const double *a, int ta, const double *b, int tb, double *
 }
 
 void phf_la_mv(int n, const double *a, int ta, const double *x, double *y) {
+    double xc[PHF_LA_MAX_N]; /* the inline products take restrict pointers: y may be x here */
+    int i;
+    for (i = 0; i < n; ++i) xc[i] = x[i];
     if (ta)
-        phf_la_mv_t_i(n, a, x, y);
+        phf_la_mv_t_i(n, a, xc, y);
     else
-        phf_la_mv_n_i(n, a, x, y);
+        phf_la_mv_n_i(n, a, xc, y);
 }
 
 void phf_la_vdvt(int n, const double *v, const double *d, double *out) {
