@@ -25,7 +25,9 @@ class RigidBodyModel:
     3-vector position of the end-effector frame origin in the task frame (``task.frame``, by
     default the base frame); ``rotation`` the 3 x 3 orientation of the end-effector frame in the
     task frame; ``gravity`` the n-vector gravity torque g(q) for the spec's gravity vector (so
-    that u = u_law + g(q) compensates it).
+    that u = u_law + g(q) compensates it); ``velocity_jacobian`` the 6 x n geometric Jacobian
+    [v; omega] of the end-effector frame (origin velocity and angular velocity, both in the task
+    frame), from the joint axes and origins of the kinematic chain.
     """
 
     q: cs.SX
@@ -33,6 +35,7 @@ class RigidBodyModel:
     tool: cs.SX
     rotation: cs.SX | None = None
     gravity: cs.SX | None = None
+    velocity_jacobian: cs.SX | None = None
 
 
 def build_rigid_body_model(spec: RobotSpec) -> RigidBodyModel:
@@ -70,7 +73,45 @@ def build_rigid_body_model(spec: RobotSpec) -> RigidBodyModel:
     tool = t_base[:3, :3].T @ (t_ee[:3, 3] - t_base[:3, 3])
     rotation = t_base[:3, :3].T @ t_ee[:3, :3]
     gravity = kd.gravity_term(base, q)[6:] if spec.gravity_compensation else cs.SX.zeros(n)
-    return RigidBodyModel(q=q, M=M, tool=tool, rotation=rotation, gravity=gravity)
+    jac = _velocity_jacobian(kd, spec.ee_frame, q, t_base[:3, :3].T)
+    return RigidBodyModel(
+        q=q, M=M, tool=tool, rotation=rotation, gravity=gravity, velocity_jacobian=jac
+    )
+
+
+def _velocity_jacobian(kd: object, ee_frame: str, q: cs.SX, r_task: cs.SX) -> cs.SX:
+    """[v; omega] = Jg(q) qdot of ``ee_frame``, in the task frame (``r_task``: base to task).
+
+    Walks adam's joint chain from the root to the frame: joint j's axis z_j and origin o_j in
+    the base frame; column j is [z_j x (p - o_j); z_j] for a revolute joint and [z_j; 0] for a
+    prismatic one, p the frame's origin. The chart-free geometric form: far cheaper as SX, and
+    cheaper to differentiate, than differentiating the task coordinates (derive/general.py
+    checks the two agree).
+    """
+    algos = kd.rbdalgos  # type: ignore[attr-defined]
+    n = q.shape[0]
+    _, qa = algos._convert_to_arraylike(cs.SX.eye(4), q)
+    h = cs.SX.eye(4)
+    joints = []
+    for joint in algos.model.get_joints_chain(algos.root_link, ee_frame):
+        qj = qa[..., joint.idx] if joint.idx is not None else algos.math.zeros_like(qa[..., 0])
+        hj = joint.homogeneous(q=qj)
+        h = h @ (hj.array if hasattr(hj, "array") else hj)
+        if joint.idx is None:
+            continue
+        axis = joint.axis.array if hasattr(joint.axis, "array") else joint.axis
+        axis = cs.reshape(cs.SX(axis) if not isinstance(axis, cs.SX) else axis, 3, 1)
+        joints.append((joint.idx, joint.type, h[:3, :3] @ axis, h[:3, 3]))
+    p = h[:3, 3]
+    lin = [cs.SX.zeros(3, 1) for _ in range(n)]
+    ang = [cs.SX.zeros(3, 1) for _ in range(n)]
+    for idx, kind, z, o in joints:
+        if kind == "prismatic":
+            lin[idx] = z
+        else:  # revolute, continuous
+            lin[idx] = cs.cross(z, p - o)
+            ang[idx] = z
+    return cs.vertcat(r_task @ cs.horzcat(*lin), r_task @ cs.horzcat(*ang))
 
 
 def crosscheck_with_pinocchio(

@@ -38,6 +38,33 @@ def rotation_vector(r: cs.SX) -> cs.SX:
     return cs.if_else(small, series, exact) * v
 
 
+#: Below this theta^2 = |phi|^2 the left-Jacobian factor kappa(theta) is its Taylor series: the
+#: exact form cancels (1 - (theta/2) cot(theta/2) ~ theta^2/12). At the switch (theta = 0.32) the
+#: exact form loses about 1e-14 and the series' first dropped term is 6e-17 of kappa.
+KAPPA_SERIES_TH2 = 0.1
+
+# kappa(theta) = (1 - (theta/2) cot(theta/2)) / theta^2 = sum_k c_k theta^(2k) (from x cot x)
+_KAPPA_SERIES = (1.0 / 12.0, 1.0 / 720.0, 1.0 / 30240.0, 1.0 / 1209600.0, 1.0 / 47900160.0)
+
+
+def so3_left_jacobian_inverse(phi: cs.SX) -> cs.SX:
+    """Jl(phi)^-1 = I - [phi]x / 2 + kappa(|phi|) [phi]x^2, with a series branch near phi = 0.
+
+    phi_dot = Jl^-1 omega for R = exp([phi]x) and R_dot = [omega]x R (omega in the fixed frame).
+    """
+    th2 = cs.dot(phi, phi)
+    small = th2 < KAPPA_SERIES_TH2
+    safe = cs.if_else(small, 1.0, th2)  # the exact branch is never evaluated near 0
+    th = cs.sqrt(safe)
+    exact = (1.0 - 0.5 * th * cs.sin(th) / (1.0 - cs.cos(th))) / safe
+    series = _KAPPA_SERIES[-1]
+    for coef in reversed(_KAPPA_SERIES[:-1]):
+        series = coef + th2 * series
+    kappa = cs.if_else(small, series, exact)
+    skew = cs.skew(phi)
+    return cs.SX.eye(3) - 0.5 * skew + kappa * (skew @ skew)
+
+
 def natural_coordinates(task: TaskSpec, tool: cs.SX, rotation: cs.SX | None = None) -> cs.SX:
     """The task type's coordinates in their natural order (TaskSpec.coordinates)."""
     if task.kind == "polar":
@@ -60,6 +87,38 @@ def natural_coordinates(task: TaskSpec, tool: cs.SX, rotation: cs.SX | None = No
         r_ref = cs.DM(rpy_matrix(task.reference_rpy))
         return cs.vertcat(tool, rotation_vector(r_ref.T @ rotation))
     raise ValueError(f"unsupported task type {task.kind!r}")
+
+
+def natural_jacobian(
+    task: TaskSpec, tool: cs.SX, rotation: cs.SX | None, velocity_jacobian: cs.SX
+) -> cs.SX:
+    """dx/dq of the natural coordinates from the geometric Jacobian [v; omega] (task frame).
+
+    Position coordinates: the chart's 3-vector Jacobian (exact SX of a 3-input function) times
+    the linear rows; the pose's rotation vector: Jl(phi)^-1 R_ref' times the angular rows.
+    """
+    lin, ang = velocity_jacobian[:3, :], velocity_jacobian[3:, :]
+    if task.kind == "cartesian":
+        return cs.vertcat(*[lin["xyz".index(a), :] for a in task.coordinates])
+    if task.kind == "pose":
+        if rotation is None:
+            raise ValueError("pose coordinates need the tool rotation")
+        r_ref = cs.DM(rpy_matrix(task.reference_rpy))
+        phi = rotation_vector(r_ref.T @ rotation)
+        return cs.vertcat(lin, so3_left_jacobian_inverse(phi) @ (r_ref.T @ ang))
+    p = cs.SX.sym("p", 3)
+    chart = cs.jacobian(natural_coordinates(task, p), p)
+    return cs.substitute(chart, p, tool) @ lin
+
+
+def task_jacobian(
+    task: TaskSpec, tool: cs.SX, rotation: cs.SX | None, velocity_jacobian: cs.SX
+) -> cs.SX:
+    """J = dx/dq of :func:`task_coordinates`, its rows in the same order."""
+    jn = natural_jacobian(task, tool, rotation, velocity_jacobian)
+    if tuple(task.order) == tuple(range(task.dim)):
+        return jn
+    return cs.vertcat(*[jn[i, :] for i in task.order])
 
 
 def task_coordinates(task: TaskSpec, tool: cs.SX, rotation: cs.SX | None = None) -> cs.SX:
