@@ -37,10 +37,10 @@ extern "C" {
 #define PHF_KERNELS_OK 0
 #define PHF_KERNELS_EKERNEL 1 /**< a CasADi kernel reported an error */
 #define PHF_KERNELS_EMASS 2   /**< M(q) is not positive definite (or not finite) */
-#define PHF_KERNELS_EJAC 3    /**< J(q) is singular (or not finite) */
-#define PHF_KERNELS_EEIG 4    /**< A = J M^-1 J' not positive definite, cond(A) above the
-                                   model's cond_A_max (J near singular), or the eigensolver's
-                                   relative off-diagonal residual above the model's tolerance */
+#define PHF_KERNELS_EJAC 3    /**< J(q) singular or nearly: A = J M^-1 J' not positive definite
+                                   or cond(A) above the model's cond_A_max */
+#define PHF_KERNELS_EEIG 4    /**< the eigensolver's relative off-diagonal residual above the
+                                   model's tolerance (or not finite) */
 #define PHF_KERNELS_EARG 5    /**< a required argument is NULL */
 
 /** A kernels-path robot: filled by generated code; read-only. */

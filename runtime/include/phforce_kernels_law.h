@@ -11,7 +11,10 @@
  *   D' w   = grad_q(<GJ, J> + <GM, M>),  GJ = 2 V X~ Z' - y u',  GM = -Z X~ Z',
  *            X~ = V' S^-1(sym(w y')) V = sym(w~ y~') o H,  u = J^-1 T w
  *   C(x, pi) w = C_skew w + C_sym w = T J^-T (D' w + B u) - D u          (eqs 7, 8)
- * so the robust law costs one k0 and one kda evaluation (forward and reverse mode fused) plus
+ * J is never factored: J^-1 = W A^-1 = Z diag(1/l) V' and J^-T = V diag(1/l) Z' (A = J W), so
+ *   y~ = diag(1/l) Z' p,  u = Z diag(1/s) w~,  T J^-T b = V diag(1/s) Z' b,
+ * and V' C w = diag(1/s) Z' (D' w + B u + dJ[u]' y) - [(V' dA[u] V) o H] y~.
+ * The robust law costs one k0 and one kda evaluation (forward and reverse mode fused) plus
  * O(n^3) dense algebra.
  */
 #ifndef PHFORCE_KERNELS_LAW_H
@@ -29,14 +32,13 @@
 /* runtime scratch, placed in the caller's real work after the kernels' own work */
 typedef struct {
     double x[PHF_KN], J[PHF_KNN], M[PHF_KNN], g[PHF_KN];
-    double L[PHF_KNN], W[PHF_KNN], A[PHF_KNN], V[PHF_KNN], Z[PHF_KNN], H[PHF_KNN], T[PHF_KNN];
-    double LU[PHF_KNN], lam[PHF_KN], s[PHF_KN], is[PHF_KN], rl[PHF_KN], ru[PHF_KN];
+    double L[PHF_KNN], W[PHF_KNN] /* W' */, A[PHF_KNN], V[PHF_KNN], Z[PHF_KNN], H[PHF_KNN], T[PHF_KNN];
+    double lam[PHF_KN], s[PHF_KN], is[PHF_KN], il[PHF_KN], rl[PHF_KN];
     double p[PHF_KN], y[PHF_KN], yt[PHF_KN], pi[PHF_KN], xdot[PHF_KN], du[PHF_KN];
-    double w[PHF_KN], wt[PHF_KN], tw[PHF_KN], u[PHF_KN];
-    double b1[PHF_KN], b2[PHF_KN], b3[PHF_KN], cw[PHF_KN], dtw[PHF_KN], e[PHF_KN];
+    double w[PHF_KN], wt[PHF_KN], u[PHF_KN];
+    double b1[PHF_KN], b2[PHF_KN], b3[PHF_KN], cwt[PHF_KN], dtw[PHF_KN], e[PHF_KN];
     double Xt[PHF_KNN], P[PHF_KNN], GJ[PHF_KNN], GM[PHF_KNN], dJ[PHF_KNN], dM[PHF_KNN];
     double R1[PHF_KNN], R2[PHF_KNN], R3[PHF_KNN], D[PHF_KNN];
-    int piv[PHF_KN];
 } phf_kernels_ws;
 
 /* compile-time check: the scratch fits PHF_KERNELS_WORK doubles */
@@ -75,26 +77,25 @@ PHF_LA_INLINE int phf_kernels_eval_kda(const phf_kernels *k, const double *q, co
 }
 
 /*
- * k0 at q, then L = chol(M), W = M^-1 J', A = J W = V diag(l) V' (fixed sweeps), s, 1/s, Z = W V
- * and the LU factors of J. *residual gets the eigensolver's relative off-diagonal residual; with
- * check != 0 a residual above the model's tolerance is an error.
+ * k0 at q, then L = chol(M), W = M^-1 J', A = J W = V diag(l) V' (fixed sweeps), s, 1/s, 1/l,
+ * H and Z = W V. *residual gets the eigensolver's relative off-diagonal residual (+INFINITY when
+ * A is not positive definite or cond(A) > cond_A_max: J singular or nearly, PHF_KERNELS_EJAC);
+ * with check != 0 a residual above the model's tolerance is an error (PHF_KERNELS_EEIG).
  */
 PHF_LA_INLINE int phf_kernels_factor_i(const int n, const phf_kernels *k, const double *q,
                                        phf_int *iw, double *w, phf_kernels_ws *s, int check,
                                        double *residual) {
-    int i, j, st;
+    int i, j, st, singular;
     double res;
     st = phf_kernels_eval_k0(k, q, iw, w, s);
     if (st != PHF_KERNELS_OK) return st;
     if (phf_la_chol_i(n, s->M, s->L, s->rl) != 0) return PHF_KERNELS_EMASS;
-    phf_la_chol_solve_right_i(n, s->L, s->rl, s->J, s->R1); /* W' = J M^-1 */
-    for (j = 0; j < n; ++j)
-        for (i = 0; i < n; ++i) s->W[i + j * n] = s->R1[j + i * n];
+    phf_la_chol_solve_right_i(n, s->L, s->rl, s->J, s->W); /* s->W holds W' = J M^-1 */
     for (j = 0; j < n; ++j) /* A = J W, symmetric: the upper triangle, mirrored */
         for (i = 0; i <= j; ++i) {
             double acc = 0.0;
             int r;
-            for (r = 0; r < n; ++r) acc += s->J[i + r * n] * s->W[r + j * n];
+            for (r = 0; r < n; ++r) acc += s->J[i + r * n] * s->W[j + r * n];
             s->A[i + j * n] = acc;
             s->A[j + i * n] = acc;
         }
@@ -102,6 +103,7 @@ PHF_LA_INLINE int phf_kernels_factor_i(const int n, const phf_kernels *k, const 
     for (i = 0; i < n; ++i) {
         s->s[i] = sqrt(s->lam[i]);
         s->is[i] = 1.0 / s->s[i];
+        s->il[i] = s->is[i] * s->is[i];
     }
     res = phf_la_offdiag_i(n, s->A, s->lam, s->is);
     {
@@ -110,14 +112,16 @@ PHF_LA_INLINE int phf_kernels_factor_i(const int n, const phf_kernels *k, const 
             lmin = s->lam[i] < lmin ? s->lam[i] : lmin;
             lmax = s->lam[i] > lmax ? s->lam[i] : lmax;
         }
-        if (!(lmax <= k->cond_A_max * lmin)) res = INFINITY; /* near-singular J: refuse */
+        /* A not positive definite or too badly conditioned: J (near) singular, refuse */
+        singular = !(lmin > 0.0) || !(lmax <= k->cond_A_max * lmin);
+        if (singular) res = INFINITY;
     }
     for (j = 0; j < n; ++j) /* H_ij = 1 / (s_i + s_j): the Sylvester operator in A's eigenbasis */
         for (i = 0; i <= j; ++i) s->H[i + j * n] = s->H[j + i * n] = 1.0 / (s->s[i] + s->s[j]);
     if (residual != NULL) *residual = res;
+    if (singular) return PHF_KERNELS_EJAC;
     if (!isfinite(res) || (check && !(res <= k->jacobi_tol))) return PHF_KERNELS_EEIG;
-    phf_la_mm_nn_i(n, s->W, s->V, s->Z);
-    if (phf_la_lu_i(n, s->J, s->LU, s->piv, s->ru) != 0) return PHF_KERNELS_EJAC;
+    phf_la_mm_tn_i(n, s->W, s->V, s->Z); /* Z = W V = (W')' V */
     return PHF_KERNELS_OK;
 }
 
@@ -127,21 +131,41 @@ PHF_LA_INLINE void phf_kernels_apply_sym_i(const int n, const phf_kernels_ws *s,
     phf_la_vdvt_mv_i(n, s->V, d, v, out, tmp);
 }
 
-/* p = M qdot, y = J^-T p, y~ = V' y, pi = T y = V (s o y~) */
+/* out = T J^-T b = V diag(1/s) Z' b (tmp: n) */
+PHF_LA_INLINE void phf_kernels_t_jinv_t_i(const int n, const phf_kernels_ws *s, const double *b,
+                                          double *out, double *tmp) {
+    int i;
+    phf_la_mv_t_i(n, s->Z, b, tmp);
+    for (i = 0; i < n; ++i) tmp[i] *= s->is[i];
+    phf_la_mv_n_i(n, s->V, tmp, out);
+}
+
+/* out = J^-1 T b = Z diag(1/s) V' b (tmp: n) */
+PHF_LA_INLINE void phf_kernels_jinv_t_i(const int n, const phf_kernels_ws *s, const double *b,
+                                        double *out, double *tmp) {
+    int i;
+    phf_la_mv_t_i(n, s->V, b, tmp);
+    for (i = 0; i < n; ++i) tmp[i] *= s->is[i];
+    phf_la_mv_n_i(n, s->Z, tmp, out);
+}
+
+/* p = M qdot, y~ = V' J^-T p = diag(1/l) Z' p, y = V y~, pi = T y = V (s o y~) */
 PHF_LA_INLINE void phf_kernels_momenta_i(const int n, const double *qdot, phf_kernels_ws *s) {
     int i;
     phf_la_mv_n_i(n, s->M, qdot, s->p);
-    memcpy(s->y, s->p, (size_t)n * sizeof(double));
-    phf_la_lu_solve_t_i(n, s->LU, s->piv, s->ru, s->y);
-    phf_la_mv_t_i(n, s->V, s->y, s->yt);
-    for (i = 0; i < n; ++i) s->b1[i] = s->s[i] * s->yt[i];
+    phf_la_mv_t_i(n, s->Z, s->p, s->yt);
+    for (i = 0; i < n; ++i) {
+        s->yt[i] *= s->il[i];
+        s->b1[i] = s->s[i] * s->yt[i];
+    }
+    phf_la_mv_n_i(n, s->V, s->yt, s->y);
     phf_la_mv_n_i(n, s->V, s->b1, s->pi);
 }
 
-/* out = D u = dT[u] y - T J^-T dJ[u]' y from dJ[u], dM[u] in s->dJ, s->dM (needs momenta_i) */
-PHF_LA_INLINE void phf_kernels_d_times_i(const int n, phf_kernels_ws *s, double *out) {
+/* s->e = [(V' dA[u] V) o H] y~ = V' dT[u] y, with V' dA V = R2 + R2' - Z' dM Z, R2 = V' dJ Z, from
+ * dJ[u], dM[u] in s->dJ, s->dM (needs momenta_i) */
+PHF_LA_INLINE void phf_kernels_dt_y_i(const int n, phf_kernels_ws *s) {
     int i, j;
-    /* e = [(V' dA V) o H] y~ with V' dA V = R2 + R2' - Z' dM Z, R2 = V' dJ Z */
     phf_la_mm_nn_i(n, s->dJ, s->Z, s->R1);
     phf_la_mm_tn_i(n, s->V, s->R1, s->R2);
     phf_la_mm_nn_i(n, s->dM, s->Z, s->R1);
@@ -154,25 +178,29 @@ PHF_LA_INLINE void phf_kernels_d_times_i(const int n, phf_kernels_ws *s, double 
         }
         s->e[i] = acc;
     }
-    phf_la_mv_n_i(n, s->V, s->e, out); /* dT[u] y */
+}
+
+/* out = D u = dT[u] y - T J^-T dJ[u]' y = V (e - diag(1/s) Z' dJ[u]' y) (needs momenta_i) */
+PHF_LA_INLINE void phf_kernels_d_times_i(const int n, phf_kernels_ws *s, double *out) {
+    int i;
+    phf_kernels_dt_y_i(n, s);
     phf_la_mv_t_i(n, s->dJ, s->y, s->b1); /* dJ' y */
-    phf_la_lu_solve_t_i(n, s->LU, s->piv, s->ru, s->b1);
-    phf_kernels_apply_sym_i(n, s, s->s, s->b1, s->b2, s->b3);
-    for (i = 0; i < n; ++i) out[i] -= s->b2[i];
+    phf_la_mv_t_i(n, s->Z, s->b1, s->b2);
+    for (i = 0; i < n; ++i) s->b2[i] = s->e[i] - s->is[i] * s->b2[i];
+    phf_la_mv_n_i(n, s->V, s->b2, out);
 }
 
 /*
- * s->cw = C(x, pi) w for the w in s->w (needs factor_i and momenta_i): one kda call, forward
- * along u = J^-1 T w, reverse with the seeds GJ, GM of D' w.
+ * s->cwt = V' C(x, pi) w for the w in s->w (needs factor_i and momenta_i): one kda call, forward
+ * along u = J^-1 T w, reverse with the seeds GJ, GM of D' w; then
+ * V' C w = diag(1/s) Z' (D' w + B u + dJ[u]' y) - e (C w = T J^-T (D' w + B u) - D u).
  */
 PHF_LA_INLINE int phf_kernels_c_times_i(const int n, const phf_kernels *k, const double *q,
                                         phf_int *iw, double *w, phf_kernels_ws *s) {
     int i, j, st;
     phf_la_mv_t_i(n, s->V, s->w, s->wt);
-    for (i = 0; i < n; ++i) s->b1[i] = s->s[i] * s->wt[i];
-    phf_la_mv_n_i(n, s->V, s->b1, s->tw); /* T w */
-    memcpy(s->u, s->tw, (size_t)n * sizeof(double));
-    phf_la_lu_solve_i(n, s->LU, s->piv, s->ru, s->u); /* u = J^-1 T w */
+    for (i = 0; i < n; ++i) s->b1[i] = s->is[i] * s->wt[i];
+    phf_la_mv_n_i(n, s->Z, s->b1, s->u); /* u = J^-1 T w = Z diag(1/s) w~ */
     for (j = 0; j < n; ++j) /* X~ = sym(w~ y~') o H */
         for (i = 0; i < n; ++i)
             s->Xt[i + j * n] =
@@ -187,12 +215,12 @@ PHF_LA_INLINE int phf_kernels_c_times_i(const int n, const phf_kernels *k, const
         }
     st = phf_kernels_eval_kda(k, q, s->u, s->GJ, s->GM, iw, w, s);
     if (st != PHF_KERNELS_OK) return st;
-    phf_kernels_d_times_i(n, s, s->cw); /* cw = D u */
-    phf_la_mv_n_i(n, k->damping, s->u, s->b1); /* D' w + B u */
-    for (i = 0; i < n; ++i) s->b1[i] += s->dtw[i];
-    phf_la_lu_solve_t_i(n, s->LU, s->piv, s->ru, s->b1);
-    phf_kernels_apply_sym_i(n, s, s->s, s->b1, s->b2, s->b3);
-    for (i = 0; i < n; ++i) s->cw[i] = s->b2[i] - s->cw[i];
+    phf_kernels_dt_y_i(n, s);                  /* e = V' dT[u] y */
+    phf_la_mv_t_i(n, s->dJ, s->y, s->b2);      /* dJ[u]' y */
+    phf_la_mv_n_i(n, k->damping, s->u, s->b1); /* B u */
+    for (i = 0; i < n; ++i) s->b1[i] += s->dtw[i] + s->b2[i];
+    phf_la_mv_t_i(n, s->Z, s->b1, s->b2);
+    for (i = 0; i < n; ++i) s->cwt[i] = s->is[i] * s->b2[i] - s->e[i];
     return PHF_KERNELS_OK;
 }
 
@@ -238,10 +266,12 @@ PHF_LA_INLINE int phf_kernels_law_i(const int n, const phf_kernels *k, const dou
     for (i = 0; i < n; ++i) s->w[i] = kpi * s->du[i];
     st = phf_kernels_c_times_i(n, k, q, iw, w, s);
     if (st != PHF_KERNELS_OK) return st;
-    /* vext = -T^-1 (C w + kpi [K fdot; ks sdot]) + mu,  mu = [-sigma; 0]  (eq 31) */
-    for (i = 0; i < n; ++i)
-        s->b1[i] = s->cw[i] + kpi * (i < m ? big_k * fdot[i] : ks * s->xdot[i]);
-    phf_kernels_apply_sym_i(n, s, s->is, s->b1, s->b2, s->b3);
+    /* vext = -T^-1 (C w + kpi [K fdot; ks sdot]) + mu,  mu = [-sigma; 0]  (eq 31), with
+     * T^-1 b = V diag(1/s) V' b and V' C w in s->cwt */
+    for (i = 0; i < n; ++i) s->b1[i] = kpi * (i < m ? big_k * fdot[i] : ks * s->xdot[i]);
+    phf_la_mv_t_i(n, s->V, s->b1, s->b3);
+    for (i = 0; i < n; ++i) s->b3[i] = s->is[i] * (s->b3[i] + s->cwt[i]);
+    phf_la_mv_n_i(n, s->V, s->b3, s->b2);
     phf_kernels_v_standard(n, m, f, params, s->x, s->b1);
     for (i = 0; i < n; ++i) s->b1[i] -= s->b2[i] + (i < m ? sigma[i] : 0.0);
     if (res[0] != NULL) { /* tau = J' (v_std + vext) + g */

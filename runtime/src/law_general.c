@@ -74,13 +74,10 @@ int phf_kernels_terms(const phf_kernels *k, const double **arg, double **res, ph
     copy_out(res[2], s->M, n * n);
     if (res[3] != NULL) phf_la_vdvt_i(n, s->V, s->s, res[3]);
     copy_out(res[4], s->pi, n);
-    /* E = J^-1 T (columns), for C_skew = (D E)' - D E and C_sym = E' B E */
-    phf_la_vdvt_i(n, s->V, s->s, s->R3);
-    for (c = 0; c < n; ++c) {
-        for (i = 0; i < n; ++i) s->b1[i] = s->R3[i + c * n];
-        phf_la_lu_solve_i(n, s->LU, s->piv, s->ru, s->b1);
-        for (i = 0; i < n; ++i) s->P[i + c * n] = s->b1[i];
-    }
+    /* E = J^-1 T = Z diag(1/s) V', for C_skew = (D E)' - D E and C_sym = E' B E */
+    for (j = 0; j < n; ++j)
+        for (i = 0; i < n; ++i) s->R3[i + j * n] = s->is[i] * s->V[j + i * n];
+    phf_la_mm_nn_i(n, s->Z, s->R3, s->P);
     if (res[5] != NULL) {
         /* D column by column: D e_c from kda along e_c (zero reverse seeds) */
         memset(s->GJ, 0, sizeof(s->GJ));
@@ -154,10 +151,7 @@ int phf_kernels_energy(const phf_kernels *k, const double **arg, double **res, p
         res[1][1] = potential;
         res[1][2] = integral;
     }
-    if (res[2] != NULL) { /* y = J^-1 T z */
-        phf_kernels_apply_sym_i(n, s, s->s, s->w, res[2], s->b3);
-        phf_la_lu_solve_i(n, s->LU, s->piv, s->ru, res[2]);
-    }
+    if (res[2] != NULL) phf_kernels_jinv_t_i(n, s, s->w, res[2], s->b3); /* J^-1 T z */
     return PHF_KERNELS_OK;
 }
 
