@@ -16,6 +16,7 @@
  * clock overhead (median of an empty timed section) and a checksum of the torques.
  */
 #define _POSIX_C_SOURCE 199309L
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -132,15 +133,21 @@ int main(int argc, char **argv) {
         {
             const phf_kernels *kk = PHF_KERNELS();
             static double x[PHF_MAX_N], J[64], M[64], g[PHF_MAX_N], dJ[64], dM[64], gr[PHF_MAX_N];
-            static double gj[64], gm[64];
+            static double gj[64], gm[64], cq[PHF_MAX_N], sq[PHF_MAX_N];
             const double *arg[8];
             double *res[8];
             arg[0] = q;
+            arg[1] = cq;
+            arg[2] = sq;
             res[0] = x;
             res[1] = J;
             res[2] = M;
             res[3] = g;
-            a = now_ns();
+            a = now_ns(); /* k0 with the sines and cosines it takes, as the law computes them */
+            for (k = 0; k < n; ++k) {
+                cq[k] = cos(q[k]);
+                sq[k] = sin(q[k]);
+            }
             kk->k0(arg, res, c.iw, c.w, 0);
             b = now_ns();
             if (it >= 0) t_k0[it] = b - a;
@@ -148,9 +155,9 @@ int main(int argc, char **argv) {
                 gj[k] = J[k];
                 gm[k] = M[k];
             }
-            arg[1] = qd;
-            arg[2] = gj;
-            arg[3] = gm;
+            arg[3] = qd;
+            arg[4] = gj;
+            arg[5] = gm;
             res[0] = dJ;
             res[1] = dM;
             res[2] = gr;

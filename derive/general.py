@@ -6,8 +6,8 @@ rigid-body model and its derivatives are emitted, and the C runtime (runtime/src
 does Cholesky, the eigendecomposition of A, T = sqrt(A), and C(x, pi) w through the Sylvester
 identity (see docs/design-general-n.md and runtime/include/phforce_kernels.h):
 
-  k0(q) -> (x, J, M, g)
-  kda(q, u, GJ, GM) -> (dJ[u], dM[u], grad_q(<GJ, J> + <GM, M>))
+  k0(q, cos q, sin q) -> (x, J, M, g)
+  kda(q, cos q, sin q, u, GJ, GM) -> (dJ[u], dM[u], grad_q(<GJ, J> + <GM, M>))
 
 ``kda`` fuses the forward directional derivative (cs.jtimes) and the reverse-mode gradient of a
 scalar (cs.gradient) in one function, so that CasADi shares the primal computation of both.
@@ -53,7 +53,12 @@ def default_sweeps(n: int) -> int:
 
 @dataclass
 class KernelDerivation:
-    """The kernels of one robot spec (and the symbols they are built from)."""
+    """The kernels of one robot spec (and the symbols they are built from).
+
+    ``x, J, M, g`` are SX of q; ``xt, Jt, Mt, gt`` the same quantities as SX of (q, c, s) with
+    c, s the symbols standing for cos(q), sin(q) (derive/model.py, TrigForm), from which k0 and
+    kda are emitted: the runtime computes the sines and cosines once per law call.
+    """
 
     spec: RobotSpec
     rb: RigidBodyModel
@@ -63,36 +68,49 @@ class KernelDerivation:
     M: cs.SX
     g: cs.SX
     sweeps: int
+    c: cs.SX
+    s: cs.SX
+    xt: cs.SX
+    Jt: cs.SX
+    Mt: cs.SX
+    gt: cs.SX
     tol: float = JACOBI_TOL
     cond_max: float = COND_A_MAX
     variant: str = "exact"
 
     def functions(self) -> dict[str, cs.Function]:
-        """The CasADi functions emitted as C, named ``<robot>_<what>``."""
+        """The CasADi functions emitted as C, named ``<robot>_<what>``.
+
+        kda's derivatives along q are total: with z = (q, c, s), the direction u is
+        (u, -s o u, c o u) and grad_q = grad_q|_(c,s) - s o grad_c + c o grad_s.
+        """
         name, n = self.spec.name, self.spec.n
-        q = self.q
+        q, c, s = self.q, self.c, self.s
         u = cs.SX.sym("u", n)
         gj = cs.SX.sym("GJ", n, n)
         gm = cs.SX.sym("GM", n, n)
-        dj = cs.jtimes(self.J, q, u)
-        dm = cs.jtimes(self.M, q, u)
-        scalar = cs.sum1(cs.sum2(gj * self.J)) + cs.sum1(cs.sum2(gm * self.M))
-        grad = cs.gradient(scalar, q)
+        z = cs.vertcat(q, c, s)
+        dz = cs.vertcat(u, -s * u, c * u)
+        dj = cs.jtimes(self.Jt, z, dz)
+        dm = cs.jtimes(self.Mt, z, dz)
+        scalar = cs.sum1(cs.sum2(gj * self.Jt)) + cs.sum1(cs.sum2(gm * self.Mt))
+        gz = cs.gradient(scalar, z)
+        grad = gz[:n] - s * gz[n : 2 * n] + c * gz[2 * n :]
         opts = {"cse": True}
         d = cs.densify  # the runtime reads dense column-major outputs (no structural zeros)
         k0 = cs.Function(
             f"{name}_k0",
-            [q],
-            [d(self.x), d(self.J), d(self.M), d(self.g)],
-            ["q"],
+            [q, c, s],
+            [d(self.xt), d(self.Jt), d(self.Mt), d(self.gt)],
+            ["q", "cos_q", "sin_q"],
             ["x", "J", "M", "g"],
             opts,
         )
         kda = cs.Function(
             f"{name}_kda",
-            [q, u, gj, gm],
+            [q, c, s, u, gj, gm],
             [d(dj), d(dm), d(grad)],
-            ["q", "u", "GJ", "GM"],
+            ["q", "cos_q", "sin_q", "u", "GJ", "GM"],
             ["dJ_u", "dM_u", "grad"],
             opts,
         )
@@ -110,8 +128,8 @@ def check_task_jacobian(
 ) -> float:
     """Compare J (geometric, derive/task.py) with CasADi's dx/dq at sampled q; return the worst.
 
-    The samples are ``spec``'s workspace, its seed pose and the pose task's reference
-    orientation neighbourhood (where both charts switch to their series). Raises
+    The samples are ``spec``'s seed pose and ``samples`` uniform workspace poses (the charts'
+    series branches near the reference orientation are covered by tests/test_tasks.py). Raises
     ModelMismatchError above JACOBIAN_CHECK_RTOL: the emitted J must be the Jacobian of x.
     """
     import numpy as np
@@ -141,15 +159,28 @@ def derive_kernels(spec: RobotSpec, rb: RigidBodyModel | None = None) -> KernelD
     kda (which differentiates J once more) 6536 instead of 9340. It is checked against dx/dq.
     """
     rb = rb if rb is not None else build_rigid_body_model(spec)
-    x = task_coordinates(spec.task, rb.tool, rb.rotation)
-    if rb.velocity_jacobian is not None:
-        J = task_jacobian(spec.task, rb.tool, rb.rotation, rb.velocity_jacobian)
-        check_task_jacobian(spec, rb.q, x, J)
-    else:
+    n = spec.n
+    tr = rb.trig
+    if tr is None or rb.velocity_jacobian is None:  # a model built elsewhere: kernels of q only
+        c, s = cs.SX.sym("cos_q", n), cs.SX.sym("sin_q", n)
+        x = task_coordinates(spec.task, rb.tool, rb.rotation)
         J = cs.jacobian(x, rb.q)
-    g = rb.gravity if rb.gravity is not None else cs.SX.zeros(spec.n)
-    sweeps = spec.jacobi_sweeps or default_sweeps(spec.n)
-    return KernelDerivation(spec=spec, rb=rb, q=rb.q, x=x, J=J, M=rb.M, g=g, sweeps=sweeps)
+        g = rb.gravity if rb.gravity is not None else cs.SX.zeros(n)
+        xt, Jt, Mt, gt = x, J, rb.M, g
+    else:
+        c, s = tr.c, tr.s
+        xt = task_coordinates(spec.task, tr.tool, tr.rotation)
+        Jt = task_jacobian(spec.task, tr.tool, tr.rotation, tr.velocity_jacobian)
+        Mt, gt = tr.M, tr.gravity
+        of_q = (cs.vertcat(c, s), cs.vertcat(cs.cos(rb.q), cs.sin(rb.q)))
+        x, J = cs.substitute(xt, *of_q), cs.substitute(Jt, *of_q)
+        g = rb.gravity if rb.gravity is not None else cs.SX.zeros(n)
+        check_task_jacobian(spec, rb.q, x, J)
+    sweeps = spec.jacobi_sweeps or default_sweeps(n)
+    return KernelDerivation(
+        spec=spec, rb=rb, q=rb.q, x=x, J=J, M=rb.M, g=g, sweeps=sweeps,
+        c=c, s=s, xt=xt, Jt=Jt, Mt=Mt, gt=gt,
+    )  # fmt: skip
 
 
 def derive_any(spec: RobotSpec, rb: RigidBodyModel | None = None, **kwargs: object) -> object:

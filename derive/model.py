@@ -36,6 +36,28 @@ class RigidBodyModel:
     rotation: cs.SX | None = None
     gravity: cs.SX | None = None
     velocity_jacobian: cs.SX | None = None
+    trig: TrigForm | None = None
+
+
+@dataclass
+class TrigForm:
+    """The model's quantities as SX of (q, c, s), where c and s stand for cos(q) and sin(q).
+
+    adam-robotics computes every joint transform from cos(q_i) and sin(q_i); building the model
+    with symbols in their place lets the emitted kernels take the six sines and cosines as
+    inputs, computed once per control step by the runtime, instead of each kernel calling
+    sincos six times (about 48 cycles each). :meth:`RigidBodyModel`'s own fields are these
+    expressions with c = cos(q), s = sin(q) substituted. Derivatives along q are total:
+    d/dq = d/dq|_(c,s) - diag(s) d/dc + diag(c) d/ds (derive/general.py).
+    """
+
+    c: cs.SX
+    s: cs.SX
+    M: cs.SX
+    tool: cs.SX
+    rotation: cs.SX
+    gravity: cs.SX
+    velocity_jacobian: cs.SX
 
 
 def build_rigid_body_model(spec: RobotSpec) -> RigidBodyModel:
@@ -54,6 +76,8 @@ def build_rigid_body_model(spec: RobotSpec) -> RigidBodyModel:
         ) from None
     n = spec.n
     q = cs.SX.sym("q", n)
+    c, s = cs.SX.sym("cos_q", n), cs.SX.sym("sin_q", n)
+    _trig_symbols(kd, q, c, s)
     base = cs.SX.eye(4)
     m_full = kd.mass_matrix(base, q)
     M = m_full[6:, 6:]
@@ -74,9 +98,49 @@ def build_rigid_body_model(spec: RobotSpec) -> RigidBodyModel:
     rotation = t_base[:3, :3].T @ t_ee[:3, :3]
     gravity = kd.gravity_term(base, q)[6:] if spec.gravity_compensation else cs.SX.zeros(n)
     jac = _velocity_jacobian(kd, spec.ee_frame, q, t_base[:3, :3].T)
-    return RigidBodyModel(
-        q=q, M=M, tool=tool, rotation=rotation, gravity=gravity, velocity_jacobian=jac
+    trig = TrigForm(
+        c=c, s=s, M=M, tool=tool, rotation=rotation, gravity=gravity, velocity_jacobian=jac
     )
+    cs_q = cs.vertcat(c, s)
+    trig_q = cs.vertcat(cs.cos(q), cs.sin(q))
+
+    def of_q(expr: cs.SX) -> cs.SX:
+        return cs.substitute(expr, cs_q, trig_q)
+
+    return RigidBodyModel(
+        q=q,
+        M=of_q(M),
+        tool=of_q(tool),
+        rotation=of_q(rotation),
+        gravity=of_q(gravity),
+        velocity_jacobian=of_q(jac),
+        trig=trig,
+    )
+
+
+def _trig_symbols(kd: object, q: cs.SX, c: cs.SX, s: cs.SX) -> None:
+    """Make adam's CasADi math return c[i], s[i] for cos(q[i]), sin(q[i]) (this instance only).
+
+    Any other argument (a constant, an expression) goes to CasADi's cos and sin as before.
+    """
+    from adam.casadi.casadi_like import CasadiLike
+
+    math = kd.rbdalgos.math  # type: ignore[attr-defined]
+    n = q.shape[0]
+
+    def pick(table: cs.SX, fallback):  # noqa: ANN001, ANN202
+        def trig(x):  # noqa: ANN001, ANN202
+            a = x.array if isinstance(x, CasadiLike) else x
+            if isinstance(a, cs.SX) and a.is_scalar() and a.is_symbolic():
+                for i in range(n):
+                    if cs.is_equal(a, q[i]):
+                        return CasadiLike(table[i])
+            return fallback(x)
+
+        return trig
+
+    math.cos = pick(c, math.cos)
+    math.sin = pick(s, math.sin)
 
 
 def _velocity_jacobian(kd: object, ee_frame: str, q: cs.SX, r_task: cs.SX) -> cs.SX:

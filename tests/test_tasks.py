@@ -14,7 +14,12 @@ import pytest
 
 from phforce.derive.general import derive_kernels
 from phforce.derive.model import build_rigid_body_model
-from phforce.derive.task import SERIES_S2, rotation_vector
+from phforce.derive.task import (
+    KAPPA_SERIES_TH2,
+    SERIES_S2,
+    rotation_vector,
+    so3_left_jacobian_inverse,
+)
 from phforce.errors import SpecError
 from phforce.reference import SERIES_ANGLE, Reference, so3_jl_inv, so3_log
 from phforce.spec import ROBOTS_DIR, check_against_urdf, load_spec
@@ -227,7 +232,7 @@ def test_kernels_match_the_reference(kind, cases):
     n = spec.n
     for _ in range(15):
         q = rng.uniform(spec.q_min, spec.q_max)
-        x, J, M, g = (np.array(v) for v in f["k0"](q))
+        x, J, M, g = (np.array(v) for v in _k0(f, q))
         xr, Jr, dJr = ref.task(q)
         Mr, dMr = ref.mass(q)
         np.testing.assert_allclose(x.ravel(), xr, rtol=0, atol=1e-12)
@@ -236,7 +241,7 @@ def test_kernels_match_the_reference(kind, cases):
         np.testing.assert_allclose(g.ravel(), ref.gravity(q), rtol=0, atol=1e-11)
         u = rng.normal(size=n)
         gj, gm = rng.normal(size=(n, n)), rng.normal(size=(n, n))
-        dju, dmu, grad = (np.array(v) for v in f["kda"](q, u, gj, gm))
+        dju, dmu, grad = (np.array(v) for v in _kda(f, q, u, gj, gm))
         np.testing.assert_allclose(dju, np.einsum("abj,j->ab", dJr, u), rtol=0, atol=1e-11)
         np.testing.assert_allclose(dmu, np.einsum("abj,j->ab", dMr, u), rtol=0, atol=1e-11)
         grad_ref = np.einsum("ab,abj->j", gj, dJr) + np.einsum("ab,abj->j", gm, dMr)
@@ -291,18 +296,48 @@ def test_rotation_vector_is_smooth_at_the_reference_orientation(tmp_path):
     spec = load_spec(write(tmp_path, text))
     ref = Reference(spec)
     f = derive_kernels(spec).functions()
-    for dq in (0.0, 1e-9, 1e-4, 0.02, 0.04, 0.06, 0.2):  # across both branches' thresholds
+    # across all branches' thresholds: the asin series (|v|^2 < SERIES_S2), the reference's theta
+    # series, and the left Jacobian's kappa series (theta^2 < KAPPA_SERIES_TH2)
+    angles = []
+    for dq in (0.0, 1e-9, 1e-4, 0.02, 0.04, 0.06, 0.2, 0.3, 0.5, 0.6, 0.65, 0.8):
         q = q0 + dq * np.array([1.0, -0.5, 0.3, 0.7, -0.2, 0.9])
-        x, J, _, _ = (np.array(v) for v in f["k0"](q))
+        x, J, _, _ = (np.array(v) for v in _k0(f, q))
         xr, Jr, dJr = ref.task(q)
         assert np.all(np.isfinite(J))
         np.testing.assert_allclose(x.ravel(), xr, atol=1e-13)
         np.testing.assert_allclose(J, Jr, atol=1e-12)
         u = np.linspace(-1, 1, 6)
-        dju = np.array(f["kda"](q, u, np.zeros((6, 6)), np.zeros((6, 6)))[0])
+        dju = np.array(_kda(f, q, u, np.zeros((6, 6)), np.zeros((6, 6)))[0])
         np.testing.assert_allclose(dju, np.einsum("abj,j->ab", dJr, u), atol=1e-11)
-    x0 = np.array(f["k0"](q0)[0]).ravel()
+        angles.append(float(np.linalg.norm(x.ravel()[3:])))
+    x0 = np.array(_k0(f, q0)[0]).ravel()
     assert np.abs(x0[3:]).max() < 1e-12
+    th2 = np.square(angles)
+    assert th2.min() < KAPPA_SERIES_TH2 < th2.max()  # both sides of the kappa switch were seen
+
+
+def test_left_jacobian_inverse_matches_the_reference_on_both_sides_of_its_series():
+    """derive/task.py's Jl(phi)^-1 (kappa series below KAPPA_SERIES_TH2) against the reference's
+    so3_jl_inv (its own series below SERIES_ANGLE), across both switches and up to 2.5 rad."""
+    phi = cs.SX.sym("phi", 3)
+    f = cs.Function("jl_inv", [phi], [so3_left_jacobian_inverse(phi)])
+    axis = np.array([0.3, -0.8, 0.5]) / np.linalg.norm([0.3, -0.8, 0.5])
+    switch = math.sqrt(KAPPA_SERIES_TH2)
+    for theta in (0.0, 1e-8, 1e-3, SERIES_ANGLE, 0.2, switch * (1 - 1e-9), switch,
+                  switch * (1 + 1e-9), 0.5, 1.0, 2.5):  # fmt: skip
+        np.testing.assert_allclose(
+            np.array(f(theta * axis)), so3_jl_inv(theta * axis)[0], rtol=0, atol=1e-14
+        )
+
+
+def _k0(f, q):
+    """The k0 kernel at q (it takes cos q and sin q as inputs too)."""
+    return f["k0"](q, np.cos(q), np.sin(q))
+
+
+def _kda(f, q, u, gj, gm):
+    """The kda kernel at q along u with reverse seeds gj, gm."""
+    return f["kda"](q, np.cos(q), np.sin(q), u, gj, gm)
 
 
 def test_chart_branches_are_continuous():

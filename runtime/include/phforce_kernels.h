@@ -5,9 +5,12 @@
  * For a robot derived with `[derive] law = "kernels"` (the default for n != 2) phforce emits only
  * compact CasADi kernels of the rigid-body model and its derivatives:
  *
- *   k0(q) -> (x, J, M, g)                   task coordinates, J = dx/dq, mass matrix, gravity
- *   kda(q, u, GJ, GM) -> (dJ[u], dM[u], r)   forward directional derivatives along u, and the
- *                                             reverse-mode gradient r = grad_q(<GJ, J> + <GM, M>)
+ *   k0(q, c, s) -> (x, J, M, g)        task coordinates, J = dx/dq, mass matrix, gravity
+ *   kda(q, c, s, u, GJ, GM) -> (dJ[u], dM[u], r)   forward directional derivatives along u, and
+ *                                      the reverse-mode gradient r = grad_q(<GJ, J> + <GM, M>)
+ *
+ * with c = cos(q), s = sin(q) computed once by the runtime (the kernels call no trigonometry for
+ * the joint angles; their derivatives along q are total, through c and s as well).
  *
  * and the runtime (law_general.c) does the matrix functions: Cholesky of M, W = M^-1 J', A = J W,
  * a cyclic Jacobi eigendecomposition A = V diag(l) V' with a fixed sweep count, T = V sqrt(l) V',
@@ -47,8 +50,8 @@ extern "C" {
 typedef struct {
     int n;                 /**< joints = task coordinates */
     int m;                 /**< constrained task coordinates r (the first m entries of x) */
-    phf_casadi_fn k0;      /**< k0(q) -> (x, J, M, g) */
-    phf_casadi_fn kda;     /**< kda(q, u, GJ, GM) -> (dJ[u], dM[u], grad_q(<GJ,J> + <GM,M>)) */
+    phf_casadi_fn k0;      /**< k0(q, cos q, sin q) -> (x, J, M, g) */
+    phf_casadi_fn kda;     /**< kda(q, cos q, sin q, u, GJ, GM) -> (dJ[u], dM[u], grad) */
     size_t sz_w;           /**< real work of the kernels; the runtime scratch follows it */
     const double *damping; /**< B, n x n column-major */
     int jacobi_sweeps;     /**< fixed number of cyclic Jacobi sweeps */

@@ -31,7 +31,7 @@
 
 /* runtime scratch, placed in the caller's real work after the kernels' own work */
 typedef struct {
-    double x[PHF_KN], J[PHF_KNN], M[PHF_KNN], g[PHF_KN];
+    double x[PHF_KN], J[PHF_KNN], M[PHF_KNN], g[PHF_KN], cq[PHF_KN], sq[PHF_KN];
     double L[PHF_KNN], W[PHF_KNN] /* W' */, A[PHF_KNN], V[PHF_KNN], Z[PHF_KNN], H[PHF_KNN], T[PHF_KNN];
     double lam[PHF_KN], s[PHF_KN], is[PHF_KN], il[PHF_KN], rl[PHF_KN];
     double p[PHF_KN], y[PHF_KN], yt[PHF_KN], pi[PHF_KN], xdot[PHF_KN], du[PHF_KN];
@@ -49,11 +49,19 @@ PHF_LA_INLINE phf_kernels_ws *phf_kernels_scratch(const phf_kernels *k, double *
     return (phf_kernels_ws *)(void *)(w + k->sz_w);
 }
 
+/* cos(q), sin(q) into s->cq, s->sq, then k0(q, cos q, sin q) */
 PHF_LA_INLINE int phf_kernels_eval_k0(const phf_kernels *k, const double *q, phf_int *iw, double *w,
                                       phf_kernels_ws *s) {
     const double *arg[8];
     double *res[8];
+    int i;
+    for (i = 0; i < k->n; ++i) {
+        s->cq[i] = cos(q[i]);
+        s->sq[i] = sin(q[i]);
+    }
     arg[0] = q;
+    arg[1] = s->cq;
+    arg[2] = s->sq;
     res[0] = s->x;
     res[1] = s->J;
     res[2] = s->M;
@@ -61,15 +69,18 @@ PHF_LA_INLINE int phf_kernels_eval_k0(const phf_kernels *k, const double *q, phf
     return k->k0(arg, res, iw, w, 0) == 0 ? PHF_KERNELS_OK : PHF_KERNELS_EKERNEL;
 }
 
+/* kda(q, cos q, sin q, u, GJ, GM), with the sines and cosines of the last eval_k0 at this q */
 PHF_LA_INLINE int phf_kernels_eval_kda(const phf_kernels *k, const double *q, const double *u,
                                        const double *gj, const double *gm, phf_int *iw, double *w,
                                        phf_kernels_ws *s) {
     const double *arg[8];
     double *res[8];
     arg[0] = q;
-    arg[1] = u;
-    arg[2] = gj;
-    arg[3] = gm;
+    arg[1] = s->cq;
+    arg[2] = s->sq;
+    arg[3] = u;
+    arg[4] = gj;
+    arg[5] = gm;
     res[0] = s->dJ;
     res[1] = s->dM;
     res[2] = s->dtw;
