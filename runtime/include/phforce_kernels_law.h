@@ -49,15 +49,18 @@ PHF_LA_INLINE phf_kernels_ws *phf_kernels_scratch(const phf_kernels *k, double *
     return (phf_kernels_ws *)(void *)(w + k->sz_w);
 }
 
-/* cos(q), sin(q) into s->cq, s->sq, then k0(q, cos q, sin q) */
-PHF_LA_INLINE int phf_kernels_eval_k0(const phf_kernels *k, const double *q, phf_int *iw, double *w,
-                                      phf_kernels_ws *s) {
+/* cos(q), sin(q) into s->cq, s->sq, then k0(q, cos q, sin q). n = k->n (a compile-time constant
+ * in generated code). q[i] is read once into a local: the compiler then fuses cos and sin of the
+ * same angle into one sincos call (it would not if the stores might alias q). */
+PHF_LA_INLINE int phf_kernels_eval_k0(const int n, const phf_kernels *k, const double *q,
+                                      phf_int *iw, double *w, phf_kernels_ws *s) {
     const double *arg[8];
     double *res[8];
     int i;
-    for (i = 0; i < k->n; ++i) {
-        s->cq[i] = cos(q[i]);
-        s->sq[i] = sin(q[i]);
+    for (i = 0; i < n; ++i) {
+        const double qi = q[i];
+        s->cq[i] = cos(qi);
+        s->sq[i] = sin(qi);
     }
     arg[0] = q;
     arg[1] = s->cq;
@@ -98,7 +101,7 @@ PHF_LA_INLINE int phf_kernels_factor_i(const int n, const phf_kernels *k, const 
                                        double *residual) {
     int i, j, st, singular;
     double res;
-    st = phf_kernels_eval_k0(k, q, iw, w, s);
+    st = phf_kernels_eval_k0(n, k, q, iw, w, s);
     if (st != PHF_KERNELS_OK) return st;
     if (phf_la_chol_i(n, s->M, s->L, s->rl) != 0) return PHF_KERNELS_EMASS;
     phf_la_chol_solve_right_i(n, s->L, s->rl, s->J, s->W); /* s->W holds W' = J M^-1 */
@@ -173,20 +176,18 @@ PHF_LA_INLINE void phf_kernels_momenta_i(const int n, const double *qdot, phf_ke
     phf_la_mv_n_i(n, s->V, s->b1, s->pi);
 }
 
-/* s->e = [(V' dA[u] V) o H] y~ = V' dT[u] y, with V' dA V = R2 + R2' - Z' dM Z, R2 = V' dJ Z, from
- * dJ[u], dM[u] in s->dJ, s->dM (needs momenta_i) */
+/* s->e = [(V' dA[u] V) o H] y~ = V' dT[u] y, from dJ[u], dM[u] in s->dJ, s->dM (needs
+ * momenta_i): V' dA V = Q + Q' with Q = (V' dJ - Z' dM / 2) Z (= V' dJ Z - Z' dM Z / 2) */
 PHF_LA_INLINE void phf_kernels_dt_y_i(const int n, phf_kernels_ws *s) {
     int i, j;
-    phf_la_mm_nn_i(n, s->dJ, s->Z, s->R1);
-    phf_la_mm_tn_i(n, s->V, s->R1, s->R2);
-    phf_la_mm_nn_i(n, s->dM, s->Z, s->R1);
-    phf_la_mm_tn_sym_i(n, s->Z, s->R1, s->R3); /* Z' dM Z: symmetric */
+    phf_la_mm_tn_i(n, s->V, s->dJ, s->R1);
+    phf_la_mm_tn_i(n, s->Z, s->dM, s->R2);
+    for (i = 0; i < n * n; ++i) s->R1[i] -= 0.5 * s->R2[i];
+    phf_la_mm_nn_i(n, s->R1, s->Z, s->R3);
     for (i = 0; i < n; ++i) {
         double acc = 0.0;
-        for (j = 0; j < n; ++j) {
-            double da = s->R2[i + j * n] + s->R2[j + i * n] - s->R3[i + j * n];
-            acc += da * s->H[i + j * n] * s->yt[j];
-        }
+        for (j = 0; j < n; ++j)
+            acc += (s->R3[i + j * n] + s->R3[j + i * n]) * s->H[i + j * n] * s->yt[j];
         s->e[i] = acc;
     }
 }

@@ -40,7 +40,7 @@ int phf_kernels_law_standard(const phf_kernels *k, const double **arg, double **
     n = k->n;
     s = phf_kernels_scratch(k, w);
     if (q == NULL || f == NULL || params == NULL) return PHF_KERNELS_EARG;
-    st = phf_kernels_eval_k0(k, q, iw, w, s);
+    st = phf_kernels_eval_k0(n, k, q, iw, w, s);
     if (st != PHF_KERNELS_OK) return st;
     phf_kernels_v_standard(n, k->m, f, params, s->x, s->b1);
     if (res[0] != NULL) {
