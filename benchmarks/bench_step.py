@@ -28,7 +28,7 @@ The Pinocchio C++ baseline (``pinocchio.<robot>.crba_jacobians_ns_median``) is b
 ``phforce bench`` merges both, so ratios come from one run.
 
 Usage: python benchmarks/bench_step.py [--robots ur5 planar_elbow] [--iterations N] [--callgrind]
-  [--json FILE]
+       [--cflags "-DPHF_NO_CLONES"] [--json FILE]
 """
 
 from __future__ import annotations
@@ -80,9 +80,12 @@ def write_states(spec: RobotSpec, path: Path, count: int = 1000, seed: int = 0) 
     path.write_text(f"{n} {m} {count}\n" + "\n".join(rows) + "\n")
 
 
-def build_harness(spec: RobotSpec, gen_dir: Path, exe: Path, kernels: bool) -> None:
-    """Compile step_timer.c with the robot's generated C and the runtime (strict flags, -O2)."""
-    defs = [f"-DPHF_MODEL={spec.name}_model"]
+def build_harness(
+    spec: RobotSpec, gen_dir: Path, exe: Path, kernels: bool, cflags: tuple[str, ...] = ()
+) -> None:
+    """Compile step_timer.c with the robot's generated C and the runtime (strict flags, -O2,
+    then ``cflags``: e.g. -DPHF_NO_CLONES for the kernels' baseline build only)."""
+    defs = [f"-DPHF_MODEL={spec.name}_model", *cflags]
     if kernels:
         defs.append(f"-DPHF_KERNELS={spec.name}_kernels")
     cmd = [
@@ -130,7 +133,12 @@ def callgrind_instructions(exe: Path, states: Path, function: str, calls: int = 
 
 
 def bench_robot(
-    name: str, tmp: Path, iterations: int, warmup: int, callgrind: bool = False
+    name: str,
+    tmp: Path,
+    iterations: int,
+    warmup: int,
+    callgrind: bool = False,
+    cflags: tuple[str, ...] = (),
 ) -> dict[str, object]:
     """Every figure of one robot (flat keys prefixed with its name)."""
     spec = load_spec(name)
@@ -155,7 +163,9 @@ def bench_robot(
     states = tmp / f"{name}_states.txt"
     write_states(spec, states)
     exe = tmp / f"{name}_step_timer"
-    build_harness(spec, gen, exe, kernels)
+    build_harness(spec, gen, exe, kernels, cflags)
+    if cflags:
+        doc[f"{name}.harness_cflags"] = list(cflags)
     proc = subprocess.run(
         [str(exe), str(states), str(iterations), str(warmup)], capture_output=True, text=True
     )
@@ -205,8 +215,15 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="also count phf_step's and phf_law's instructions under valgrind's callgrind",
     )
+    p.add_argument(
+        "--cflags",
+        default="",
+        help='extra compiler flags of the timing harness, e.g. "-DPHF_NO_CLONES" (the kernels\' '
+        'baseline build only) or "-mavx2 -mfma" (everything, the runtime too)',
+    )
     p.add_argument("--json", help="write the flat JSON object here")
     args = p.parse_args(argv)
+    cflags = tuple(args.cflags.split())
     doc: dict[str, object] = {
         "step.cpu": _cpu(),
         "step.cores": os.cpu_count(),
@@ -217,7 +234,9 @@ def main(argv: list[str] | None = None) -> int:
         for name in args.robots:
             if args.callgrind and shutil.which("valgrind") is None:
                 raise SystemExit("--callgrind needs valgrind on the PATH")
-            doc.update(bench_robot(name, Path(tmp), args.iterations, args.warmup, args.callgrind))
+            doc.update(
+                bench_robot(name, Path(tmp), args.iterations, args.warmup, args.callgrind, cflags)
+            )
     for name in args.robots:
         line = (
             f"{name}: derive+emit+compile {doc[f'{name}.derive_emit_compile_s']:.1f} s, "
