@@ -28,7 +28,7 @@ The Pinocchio C++ baseline (``pinocchio.<robot>.crba_jacobians_ns_median``) is b
 ``phforce bench`` merges both, so ratios come from one run.
 
 Usage: python benchmarks/bench_step.py [--robots ur5 planar_elbow] [--iterations N] [--callgrind]
-       [--cflags "-DPHF_NO_CLONES"] [--json FILE]
+       [--cflags="-DPHF_NO_CLONES"] [--json FILE]   (--cflags with "=": its value starts with -)
 """
 
 from __future__ import annotations
