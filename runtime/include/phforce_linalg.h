@@ -15,6 +15,7 @@
 
 #include <math.h>
 #include <stddef.h>
+#include <string.h>
 
 #define PHF_LA_MAX_N 8
 
@@ -167,6 +168,47 @@ PHF_LA_INLINE void phf_la_lu_solve_t_i(const int n, const double *lu, const int 
 }
 
 /*
+ * x <- c x - s y, y <- s x + c y for two disjoint n-vectors (V's columns in the eigensolver).
+ * With GCC, pairs of rows as 2-double vectors (SSE2 on x86-64; memcpy: no alignment assumed),
+ * which the compiler does not find on its own here; otherwise, and for an odd n's last row,
+ * plain C.
+ */
+#if defined(__GNUC__) && !defined(__clang__) && !defined(PHF_LA_NO_VECTOR)
+typedef double phf_la_v2d __attribute__((vector_size(16)));
+PHF_LA_INLINE void phf_la_rotate_columns_i(const int n, double *x, double *y, const double c,
+                                           const double s) {
+    const phf_la_v2d cv = {c, c}, sv = {s, s};
+    int i;
+    PHF_LA_UNROLL
+    for (i = 0; i + 1 < n; i += 2) {
+        phf_la_v2d a, b, na, nb;
+        memcpy(&a, x + i, sizeof a);
+        memcpy(&b, y + i, sizeof b);
+        na = cv * a - sv * b;
+        nb = sv * a + cv * b;
+        memcpy(x + i, &na, sizeof na);
+        memcpy(y + i, &nb, sizeof nb);
+    }
+    if (n & 1) {
+        const double a = x[n - 1], b = y[n - 1];
+        x[n - 1] = c * a - s * b;
+        y[n - 1] = s * a + c * b;
+    }
+}
+#else
+PHF_LA_INLINE void phf_la_rotate_columns_i(const int n, double *x, double *y, const double c,
+                                           const double s) {
+    int i;
+    PHF_LA_UNROLL
+    for (i = 0; i < n; ++i) {
+        const double a = x[i], b = y[i];
+        x[i] = c * a - s * b;
+        y[i] = s * a + c * b;
+    }
+}
+#endif
+
+/*
  * One round of cyclic Jacobi in round-robin ("parallel") order: the n'/2 disjoint index pairs of
  * round r (n' = n rounded up to even; the pairs are (n' - 1, r) and ((r + k) mod (n' - 1),
  * (r - k) mod (n' - 1)), k = 1 .. n'/2 - 1; a pair with index n' - 1 = n, for an odd n, is
@@ -177,7 +219,7 @@ PHF_LA_INLINE void phf_la_lu_solve_t_i(const int n, const double *lu, const int 
  */
 PHF_LA_INLINE void phf_la_jacobi_round_i(const int n, double *a, double *v, const int r) {
     const int ne = n + (n & 1), half = ne / 2 < 4 ? ne / 2 : 4; /* n <= PHF_LA_MAX_N = 8 */
-    int i, k, l;
+    int k, l;
     double cc[4] = {1.0, 1.0, 1.0, 1.0}, ss[4] = {0.0, 0.0, 0.0, 0.0};
     int pp[4] = {0, 0, 0, 0}, qq[4] = {0, 0, 0, 0};
     PHF_LA_UNROLL
@@ -262,12 +304,7 @@ PHF_LA_INLINE void phf_la_jacobi_round_i(const int n, double *a, double *v, cons
         const int p = pp[k], q = qq[k];
         const double c = cc[k], s = ss[k];
         if (q >= n) continue;
-        PHF_LA_UNROLL
-        for (i = 0; i < n; ++i) {
-            double x = PHF_AT(v, n, i, p), y = PHF_AT(v, n, i, q);
-            PHF_AT(v, n, i, p) = c * x - s * y;
-            PHF_AT(v, n, i, q) = s * x + c * y;
-        }
+        phf_la_rotate_columns_i(n, v + p * n, v + q * n, c, s);
     }
 }
 
