@@ -15,7 +15,6 @@ from phforce.derive.general import JACOBI_TOL, default_sweeps
 from phforce.paths import runtime_dir
 
 _DP = ctypes.POINTER(ctypes.c_double)
-_IP = ctypes.POINTER(ctypes.c_int)
 
 
 def test_linalg_unit_tests_in_c(tmp_path):
@@ -121,15 +120,3 @@ def test_solvers_match_numpy(la):
         x = _f(b.copy())
         la.phf_la_chol_solve(n, low.ctypes.data_as(_DP), x.ctypes.data_as(_DP), 2)
         np.testing.assert_allclose(a @ x, b, atol=1e-10)
-        g = rng.normal(size=(n, n)) + 3 * np.eye(n)
-        lu, piv = np.zeros((n, n), order="F"), np.zeros(n, dtype=np.intc)
-        assert (
-            la.phf_la_lu(
-                n, _f(g).ctypes.data_as(_DP), lu.ctypes.data_as(_DP), piv.ctypes.data_as(_IP)
-            )
-            == 0
-        )
-        for solve, mat in ((la.phf_la_lu_solve, g), (la.phf_la_lu_solve_t, g.T)):
-            y = b[:, 0].copy()
-            solve(n, lu.ctypes.data_as(_DP), piv.ctypes.data_as(_IP), y.ctypes.data_as(_DP))
-            np.testing.assert_allclose(mat @ y, b[:, 0], atol=1e-12)

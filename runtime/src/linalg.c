@@ -27,23 +27,6 @@ void phf_la_chol_solve(int n, const double *l, double *b, int nrhs) {
     phf_la_chol_solve_i(n, l, rd, b, nrhs);
 }
 
-int phf_la_lu(int n, const double *a, double *lu, int *piv) {
-    double rd[PHF_LA_MAX_N];
-    return phf_la_lu_i(n, a, lu, piv, rd);
-}
-
-void phf_la_lu_solve(int n, const double *lu, const int *piv, double *b) {
-    double rd[PHF_LA_MAX_N];
-    recip_diag(n, lu, rd);
-    phf_la_lu_solve_i(n, lu, piv, rd, b);
-}
-
-void phf_la_lu_solve_t(int n, const double *lu, const int *piv, double *b) {
-    double rd[PHF_LA_MAX_N];
-    recip_diag(n, lu, rd);
-    phf_la_lu_solve_t_i(n, lu, piv, rd, b);
-}
-
 double phf_la_jacobi(int n, double *a, double *v, double *lam, int sweeps) {
     double is[PHF_LA_MAX_N];
     int i;

@@ -19,15 +19,6 @@ int phf_la_chol(int n, const double *a, double *l);
 /** Solve (L L') X = B in place for the n x nrhs column-major B. */
 void phf_la_chol_solve(int n, const double *l, double *b, int nrhs);
 
-/** LU factorisation with partial pivoting, P a = L U; 0, or -1 if a is singular or not finite. */
-int phf_la_lu(int n, const double *a, double *lu, int *piv);
-
-/** Solve a x = b in place (b: n entries) from phf_la_lu's factors. */
-void phf_la_lu_solve(int n, const double *lu, const int *piv, double *b);
-
-/** Solve a' x = b in place (b: n entries) from phf_la_lu's factors. */
-void phf_la_lu_solve_t(int n, const double *lu, const int *piv, double *b);
-
 /**
  * Eigendecomposition of the symmetric a by cyclic Jacobi rotations in round-robin order, exactly
  * `sweeps` sweeps (each pair (p, q) rotated once per sweep): a is overwritten (its diagonal

@@ -1,8 +1,8 @@
 /*
  * Unit tests of the runtime's dense linear algebra (runtime/src/linalg.c, phforce_linalg.h) on
- * their own: Cholesky and its solves, LU with partial pivoting and both solves, the fixed-sweep
- * Jacobi eigensolver (reconstruction, orthogonality, residual, odd n, degenerate spectra, badly
- * conditioned matrices, non-positive-definite input), and the Sylvester identity
+ * their own: Cholesky and its solves, the fixed-sweep Jacobi eigensolver (reconstruction,
+ * orthogonality, residual, odd n, degenerate spectra, badly conditioned matrices,
+ * non-positive-definite input), and the Sylvester identity
  * T X + X T = G. Every n from 1 to 8. Prints "N passed, N failed"; exits non-zero on a failure.
  */
 #include <math.h>
@@ -61,10 +61,10 @@ static double max_abs(int len, const double *a) {
     return m;
 }
 
-static void test_chol_lu(int n) {
+static void test_chol(int n) {
     double q[MAXN * MAXN], l[MAXN], a[MAXN * MAXN], L[MAXN * MAXN], b[MAXN * 2], x[MAXN * 2];
-    double lu[MAXN * MAXN], g[MAXN * MAXN], r[MAXN];
-    int piv[MAXN], i, j, k;
+    double g[MAXN * MAXN];
+    int i, j, k;
     random_orthogonal(n, q);
     for (i = 0; i < n; ++i) l[i] = 0.5 + i;
     spd_from(n, q, l, a);
@@ -89,30 +89,6 @@ static void test_chol_lu(int n) {
     g[IDX(n - 1, n - 1, n)] = -1.0;
     CHECK(phf_la_chol(n, g, L) == -1);
 
-    /* LU of a general matrix (with a zero leading entry: pivoting needed) */
-    for (i = 0; i < n * n; ++i) g[i] = urand();
-    for (i = 0; i < n; ++i) g[IDX(i, i, n)] += 2.0;
-    g[0] = 0.0;
-    CHECK(phf_la_lu(n, g, lu, piv) == 0 || n == 1);
-    if (n > 1) {
-        for (i = 0; i < n; ++i) r[i] = x[i] = urand();
-        phf_la_lu_solve(n, lu, piv, x);
-        for (i = 0; i < n; ++i) {
-            double s = 0.0;
-            for (j = 0; j < n; ++j) s += g[IDX(i, j, n)] * x[j];
-            CHECK(fabs(s - r[i]) < 1e-12 * n);
-        }
-        for (i = 0; i < n; ++i) x[i] = r[i];
-        phf_la_lu_solve_t(n, lu, piv, x);
-        for (i = 0; i < n; ++i) {
-            double s = 0.0;
-            for (j = 0; j < n; ++j) s += g[IDX(j, i, n)] * x[j];
-            CHECK(fabs(s - r[i]) < 1e-12 * n);
-        }
-    }
-    /* singular */
-    for (i = 0; i < n; ++i) g[IDX(i, 0, n)] = 0.0;
-    CHECK(phf_la_lu(n, g, lu, piv) == -1);
 }
 
 /* eigendecomposition of Q diag(l) Q' with `sweeps` sweeps: |A - V L V'|, |V'V - I|, residual */
@@ -212,7 +188,7 @@ static void test_sylvester(int n) {
 int main(void) {
     int n;
     for (n = 1; n <= MAXN; ++n) {
-        test_chol_lu(n);
+        test_chol(n);
         test_jacobi(n);
         test_sylvester(n);
     }
