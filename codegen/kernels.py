@@ -32,16 +32,15 @@ def _wrapper(name: str, what: str, n: int) -> str:
     clones = "PHF_LAW_CLONES " if what == "law" else ""
     return (
         f"{clones}static int {name}_{what}(const double **arg, double **res, phf_int *iw,\n"
-        f"    double *w, int mem) {{\n"
+        f"    double *w,\n"
+        f"    int mem) {{\n"
         f"    (void)mem;\n"
         f"    return {call}&{name}_kernels_desc, arg, res, iw, w);\n"
         "}\n\n"
     )
 
 
-#: unrolled inner loops in the compile-time-n instantiation of the law (GCC only); the law's
-#: wrapper is built for x86-64-v3 and the baseline like the kernels (codegen/emit.py,
-#: CLONES_PROLOGUE): UR5's law 4.83 -> 4.67 us (docs/design-general-n.md)
+#: unrolled inner loops in the compile-time-n instantiation of the law (GCC only)
 _UNROLL = (
     "#if defined(__GNUC__) && !defined(__clang__)\n"
     '#pragma GCC optimize("O3") /* the dense algebra of the law: vectorised (about -17 %) */\n'

@@ -34,25 +34,29 @@ static const phf_kernels jaco2_kernels_desc = {
 };
 
 PHF_LAW_CLONES static int jaco2_law(const double **arg, double **res, phf_int *iw,
-    double *w, int mem) {
+    double *w,
+    int mem) {
     (void)mem;
     return phf_kernels_law_i(6, &jaco2_kernels_desc, arg, res, iw, w);
 }
 
 static int jaco2_law_standard(const double **arg, double **res, phf_int *iw,
-    double *w, int mem) {
+    double *w,
+    int mem) {
     (void)mem;
     return phf_kernels_law_standard(&jaco2_kernels_desc, arg, res, iw, w);
 }
 
 static int jaco2_terms(const double **arg, double **res, phf_int *iw,
-    double *w, int mem) {
+    double *w,
+    int mem) {
     (void)mem;
     return phf_kernels_terms(&jaco2_kernels_desc, arg, res, iw, w);
 }
 
 static int jaco2_energy(const double **arg, double **res, phf_int *iw,
-    double *w, int mem) {
+    double *w,
+    int mem) {
     (void)mem;
     return phf_kernels_energy(&jaco2_kernels_desc, arg, res, iw, w);
 }

@@ -34,25 +34,29 @@ static const phf_kernels ur5_kernels_desc = {
 };
 
 PHF_LAW_CLONES static int ur5_law(const double **arg, double **res, phf_int *iw,
-    double *w, int mem) {
+    double *w,
+    int mem) {
     (void)mem;
     return phf_kernels_law_i(6, &ur5_kernels_desc, arg, res, iw, w);
 }
 
 static int ur5_law_standard(const double **arg, double **res, phf_int *iw,
-    double *w, int mem) {
+    double *w,
+    int mem) {
     (void)mem;
     return phf_kernels_law_standard(&ur5_kernels_desc, arg, res, iw, w);
 }
 
 static int ur5_terms(const double **arg, double **res, phf_int *iw,
-    double *w, int mem) {
+    double *w,
+    int mem) {
     (void)mem;
     return phf_kernels_terms(&ur5_kernels_desc, arg, res, iw, w);
 }
 
 static int ur5_energy(const double **arg, double **res, phf_int *iw,
-    double *w, int mem) {
+    double *w,
+    int mem) {
     (void)mem;
     return phf_kernels_energy(&ur5_kernels_desc, arg, res, iw, w);
 }
