@@ -29,10 +29,8 @@ KERNEL_PTRS = 8
 def _wrapper(name: str, what: str, n: int) -> str:
     # the robust law is instantiated here for the compile-time n (phforce_kernels_law.h)
     call = f"phf_kernels_law_i({n}, " if what == "law" else f"phf_kernels_{what}("
-    clones = "PHF_LAW_CLONES " if what == "law" else ""
     return (
-        f"{clones}static int {name}_{what}(const double **arg, double **res, phf_int *iw,\n"
-        f"    double *w,\n"
+        f"static int {name}_{what}(const double **arg, double **res, phf_int *iw, double *w,\n"
         f"    int mem) {{\n"
         f"    (void)mem;\n"
         f"    return {call}&{name}_kernels_desc, arg, res, iw, w);\n"
@@ -45,12 +43,6 @@ _UNROLL = (
     "#if defined(__GNUC__) && !defined(__clang__)\n"
     '#pragma GCC optimize("O3") /* the dense algebra of the law: vectorised (about -17 %) */\n'
     '#define PHF_LA_UNROLL _Pragma("GCC unroll 8")\n'
-    "#endif\n"
-    "#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 12 && defined(__x86_64__) && \\\n"
-    "    defined(__linux__) && !defined(PHF_NO_CLONES)\n"
-    '#define PHF_LAW_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))\n'
-    "#else\n"
-    "#define PHF_LAW_CLONES\n"
     "#endif\n"
 )
 
