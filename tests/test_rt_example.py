@@ -3,8 +3,9 @@
 Builds the example with its own Makefile (strict C99, the one-folder bundle, libmujoco from the
 mujoco wheel, rpath) for planar_elbow (the elastic chain) and ur5 (the axis spring applied as a
 wrench at the tool site), runs each 2 s at 1 ms and at 4 ms in real time, checks the control
-result against the Python plant, and runs planar_elbow under valgrind memcheck and with
-ASan/UBSan. The ur5 build takes about 15 s (its 280 kB of generated laws at -O2).
+result against the Python plant, runs planar_elbow under valgrind memcheck and with
+ASan/UBSan, and ur5 briefly under memcheck. The ur5 build takes about 15 s (its 200 kB of
+generated laws at -O2, built twice: see codegen/emit.py's target clones).
 """
 
 from __future__ import annotations
@@ -151,6 +152,23 @@ def test_valgrind_memcheck_is_clean(example):
     wrapper = [valgrind, "-q", "--error-exitcode=99", "--leak-check=full"]
     wrapper += ["--errors-for-leak-kinds=definite,indirect"]
     res = run_loop(prog, xml, "--duration", "0.5", "--free-run", wrapper=wrapper)
+    assert res["status"]["fault"] == 0
+
+
+def test_valgrind_runs_the_kernels_path(tmp_path_factory):
+    """ur5 (the kernels path) under memcheck for 20 steps. Its CasADi kernels are target clones
+    (codegen/emit.py), and valgrind runs the x86-64-v3 one where the CPU has AVX2: valgrind
+    3.19 does not decode every AVX instruction GCC can emit (a clone of the law itself was
+    reverted for that), so this keeps the shipped build runnable under valgrind."""
+    valgrind = shutil.which("valgrind")
+    if valgrind is None:
+        if os.environ.get("CI"):
+            pytest.fail("valgrind is missing (.ci/run installs it)")
+        pytest.skip("valgrind not installed")
+    prog, xml = built("ur5", tmp_path_factory)
+    wrapper = [valgrind, "-q", "--error-exitcode=99", "--leak-check=full"]
+    wrapper += ["--errors-for-leak-kinds=definite,indirect"]
+    res = run_loop(prog, xml, "--duration", "0.02", "--free-run", wrapper=wrapper)
     assert res["status"]["fault"] == 0
 
 
