@@ -155,8 +155,9 @@ def derive_kernels(spec: RobotSpec, rb: RigidBodyModel | None = None) -> KernelD
     """The kernels of ``spec`` (any n; J must be square, which the spec loader enforces).
 
     J is built from the geometric Jacobian (derive/task.py, task_jacobian), not by
-    differentiating x: on UR5's pose task 440 SX instructions for x and J instead of 1099, and
-    kda (which differentiates J once more) 6536 instead of 9340. It is checked against dx/dq.
+    differentiating x: UR5's kernels went from k0 2238 and kda 9502 SX instructions (kda
+    differentiates J once more) to 1579 and 6834 (the stamps, docs/design-general-n.md). It is
+    checked against dx/dq (check_task_jacobian).
     """
     rb = rb if rb is not None else build_rigid_body_model(spec)
     n = spec.n

@@ -8,6 +8,7 @@ environment, seen by the controller only through the measured force f = dV/dr' (
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as cs
@@ -46,7 +47,7 @@ class TrigForm:
     adam-robotics computes every joint transform from cos(q_i) and sin(q_i); building the model
     with symbols in their place lets the emitted kernels take the six sines and cosines as
     inputs, computed once per control step by the runtime, instead of each kernel calling
-    sincos six times (about 48 cycles each). :meth:`RigidBodyModel`'s own fields are these
+    sincos six times. :class:`RigidBodyModel`'s own fields are these
     expressions with c = cos(q), s = sin(q) substituted. Derivatives along q are total:
     d/dq = d/dq|_(c,s) - diag(s) d/dc + diag(c) d/ds (derive/general.py).
     """
@@ -128,8 +129,8 @@ def _trig_symbols(kd: object, q: cs.SX, c: cs.SX, s: cs.SX) -> None:
     math = kd.rbdalgos.math  # type: ignore[attr-defined]
     n = q.shape[0]
 
-    def pick(table: cs.SX, fallback):  # noqa: ANN001, ANN202
-        def trig(x):  # noqa: ANN001, ANN202
+    def pick(table: cs.SX, fallback: Callable[[object], object]) -> Callable[[object], object]:
+        def trig(x: object) -> object:
             a = x.array if isinstance(x, CasadiLike) else x
             if isinstance(a, cs.SX) and a.is_scalar() and a.is_symbolic():
                 for i in range(n):
