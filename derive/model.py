@@ -45,10 +45,10 @@ class TrigForm:
     """The model's quantities as SX of (q, c, s), where c and s stand for cos(q) and sin(q).
 
     adam-robotics computes every joint transform from cos(q_i) and sin(q_i); building the model
-    with symbols in their place lets the emitted kernels take the six sines and cosines as
-    inputs, computed once per control step by the runtime, instead of each kernel calling
-    sincos six times. :class:`RigidBodyModel`'s own fields are these
-    expressions with c = cos(q), s = sin(q) substituted. Derivatives along q are total:
+    with symbols in their place lets the emitted kernels take the joints' sines and cosines as
+    inputs, computed once per law call by the runtime, instead of each kernel calling sincos
+    for every joint. :class:`RigidBodyModel`'s own fields are these expressions with
+    c = cos(q), s = sin(q) substituted. Derivatives along q are total:
     d/dq = d/dq|_(c,s) - diag(s) d/dc + diag(c) d/ds (derive/general.py).
     """
 
