@@ -32,7 +32,7 @@
 /* runtime scratch, placed in the caller's real work after the kernels' own work */
 typedef struct {
     double x[PHF_KN], J[PHF_KNN], M[PHF_KNN], g[PHF_KN], cq[PHF_KN], sq[PHF_KN];
-    double L[PHF_KNN], W[PHF_KNN] /* W' */, A[PHF_KNN], V[PHF_KNN], Z[PHF_KNN], H[PHF_KNN], T[PHF_KNN];
+    double L[PHF_KNN], W[PHF_KNN] /* W' */, A[PHF_KNN], V[PHF_KNN], Z[PHF_KNN], H[PHF_KNN];
     double lam[PHF_KN], s[PHF_KN], is[PHF_KN], il[PHF_KN], rl[PHF_KN];
     double p[PHF_KN], y[PHF_KN], yt[PHF_KN], pi[PHF_KN], xdot[PHF_KN], du[PHF_KN];
     double w[PHF_KN], wt[PHF_KN], u[PHF_KN];
@@ -145,22 +145,10 @@ PHF_LA_INLINE void phf_kernels_apply_sym_i(const int n, const phf_kernels_ws *s,
     phf_la_vdvt_mv_i(n, s->V, d, v, out, tmp);
 }
 
-/* out = T J^-T b = V diag(1/s) Z' b (tmp: n) */
-PHF_LA_INLINE void phf_kernels_t_jinv_t_i(const int n, const phf_kernels_ws *s, const double *b,
-                                          double *out, double *tmp) {
-    int i;
-    phf_la_mv_t_i(n, s->Z, b, tmp);
-    for (i = 0; i < n; ++i) tmp[i] *= s->is[i];
-    phf_la_mv_n_i(n, s->V, tmp, out);
-}
-
 /* out = J^-1 T b = Z diag(1/s) V' b (tmp: n) */
 PHF_LA_INLINE void phf_kernels_jinv_t_i(const int n, const phf_kernels_ws *s, const double *b,
                                         double *out, double *tmp) {
-    int i;
-    phf_la_mv_t_i(n, s->V, b, tmp);
-    for (i = 0; i < n; ++i) tmp[i] *= s->is[i];
-    phf_la_mv_n_i(n, s->Z, tmp, out);
+    phf_la_xdyt_mv_i(n, s->Z, s->is, s->V, b, out, tmp);
 }
 
 /* p = M qdot, y~ = V' J^-T p = diag(1/l) Z' p, y = V y~, pi = T y = V (s o y~) */

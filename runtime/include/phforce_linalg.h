@@ -286,24 +286,57 @@ PHF_LA_INLINE double phf_la_offdiag_i(const int n, const double *a, const double
     return worst == worst ? worst : INFINITY;
 }
 
-/* c = a b. The products below keep their accumulators in locals (registers once n is a
- * compile-time constant) and take restrict pointers: the output must not overlap an input. */
+/* y = a x with x's entries `incx` apart (a column, or with incx = n a row, of a matrix). The
+ * products below keep their accumulators in locals (registers once n is a compile-time constant)
+ * and take restrict pointers: the output must not overlap an input. */
+PHF_LA_INLINE void phf_la_mv_n_inc_i(const int n, const double *restrict a,
+                                     const double *restrict x, const int incx,
+                                     double *restrict y) {
+    int i, k;
+    double acc[PHF_LA_MAX_N];
+    PHF_LA_UNROLL
+    for (i = 0; i < n; ++i) acc[i] = 0.0;
+    PHF_LA_UNROLL
+    for (k = 0; k < n; ++k) {
+        const double xk = x[k * incx];
+        PHF_LA_UNROLL
+        for (i = 0; i < n; ++i) acc[i] += PHF_AT(a, n, i, k) * xk;
+    }
+    PHF_LA_UNROLL
+    for (i = 0; i < n; ++i) y[i] = acc[i];
+}
+
+/* y = a x */
+PHF_LA_INLINE void phf_la_mv_n_i(const int n, const double *restrict a, const double *restrict x,
+                                 double *restrict y) {
+    phf_la_mv_n_inc_i(n, a, x, 1, y);
+}
+
+/* y = a' x */
+PHF_LA_INLINE void phf_la_mv_t_i(const int n, const double *restrict a, const double *restrict x,
+                                 double *restrict y) {
+    int i, k;
+    PHF_LA_UNROLL
+    for (i = 0; i < n; ++i) {
+        double s = 0.0;
+        PHF_LA_UNROLL
+        for (k = 0; k < n; ++k) s += PHF_AT(a, n, k, i) * x[k];
+        y[i] = s;
+    }
+}
+
+/* c = a b, column by column */
 PHF_LA_INLINE void phf_la_mm_nn_i(const int n, const double *restrict a, const double *restrict b,
                                   double *restrict c) {
-    int i, j, k;
-    for (j = 0; j < n; ++j) {
-        double acc[PHF_LA_MAX_N];
-        PHF_LA_UNROLL
-        for (i = 0; i < n; ++i) acc[i] = 0.0;
-        PHF_LA_UNROLL
-        for (k = 0; k < n; ++k) {
-            const double bkj = PHF_AT(b, n, k, j);
-            PHF_LA_UNROLL
-            for (i = 0; i < n; ++i) acc[i] += PHF_AT(a, n, i, k) * bkj;
-        }
-        PHF_LA_UNROLL
-        for (i = 0; i < n; ++i) PHF_AT(c, n, i, j) = acc[i];
-    }
+    int j;
+    for (j = 0; j < n; ++j) phf_la_mv_n_inc_i(n, a, b + j * n, 1, c + j * n);
+}
+
+/* c = a b': column j of c is a times row j of b */
+PHF_LA_INLINE void phf_la_mm_nt_i(const int n, const double *restrict a, const double *restrict b,
+                                  double *restrict c) {
+    int j;
+    for (j = 0; j < n; ++j) phf_la_mv_n_inc_i(n, a, b + j, n, c + j * n);
 }
 
 /* c = a' b */
@@ -334,62 +367,20 @@ PHF_LA_INLINE void phf_la_mm_tn_sym_i(const int n, const double *restrict a,
         }
 }
 
-/* c = a b' */
-PHF_LA_INLINE void phf_la_mm_nt_i(const int n, const double *restrict a, const double *restrict b,
-                                  double *restrict c) {
-    int i, j, k;
-    for (j = 0; j < n; ++j) {
-        double acc[PHF_LA_MAX_N];
-        PHF_LA_UNROLL
-        for (i = 0; i < n; ++i) acc[i] = 0.0;
-        PHF_LA_UNROLL
-        for (k = 0; k < n; ++k) {
-            const double bjk = PHF_AT(b, n, j, k);
-            PHF_LA_UNROLL
-            for (i = 0; i < n; ++i) acc[i] += PHF_AT(a, n, i, k) * bjk;
-        }
-        PHF_LA_UNROLL
-        for (i = 0; i < n; ++i) PHF_AT(c, n, i, j) = acc[i];
-    }
-}
-
-/* y = a x */
-PHF_LA_INLINE void phf_la_mv_n_i(const int n, const double *restrict a, const double *restrict x,
-                                 double *restrict y) {
-    int i, k;
-    double acc[PHF_LA_MAX_N];
-    PHF_LA_UNROLL
-    for (i = 0; i < n; ++i) acc[i] = 0.0;
-    PHF_LA_UNROLL
-    for (k = 0; k < n; ++k) {
-        const double xk = x[k];
-        PHF_LA_UNROLL
-        for (i = 0; i < n; ++i) acc[i] += PHF_AT(a, n, i, k) * xk;
-    }
-    PHF_LA_UNROLL
-    for (i = 0; i < n; ++i) y[i] = acc[i];
-}
-
-/* y = a' x */
-PHF_LA_INLINE void phf_la_mv_t_i(const int n, const double *restrict a, const double *restrict x,
-                                 double *restrict y) {
-    int i, k;
-    PHF_LA_UNROLL
-    for (i = 0; i < n; ++i) {
-        double s = 0.0;
-        PHF_LA_UNROLL
-        for (k = 0; k < n; ++k) s += PHF_AT(a, n, k, i) * x[k];
-        y[i] = s;
-    }
+/* y = X diag(d) Y' x (tmp: n) */
+PHF_LA_INLINE void phf_la_xdyt_mv_i(const int n, const double *x_mat, const double *d,
+                                    const double *y_mat, const double *x, double *y,
+                                    double *tmp) {
+    int i;
+    phf_la_mv_t_i(n, y_mat, x, tmp);
+    for (i = 0; i < n; ++i) tmp[i] *= d[i];
+    phf_la_mv_n_i(n, x_mat, tmp, y);
 }
 
 /* y = V diag(d) V' x (tmp: n) */
 PHF_LA_INLINE void phf_la_vdvt_mv_i(const int n, const double *v, const double *d, const double *x,
                                     double *y, double *tmp) {
-    int i;
-    phf_la_mv_t_i(n, v, x, tmp);
-    for (i = 0; i < n; ++i) tmp[i] *= d[i];
-    phf_la_mv_n_i(n, v, tmp, y);
+    phf_la_xdyt_mv_i(n, v, d, v, x, y, tmp);
 }
 
 /* out = V diag(d) V' */
