@@ -162,25 +162,17 @@ def derive_kernels(spec: RobotSpec, rb: RigidBodyModel | None = None) -> KernelD
     rb = rb if rb is not None else build_rigid_body_model(spec)
     n = spec.n
     tr = rb.trig
-    if tr is None or rb.velocity_jacobian is None:  # a model built elsewhere: kernels of q only
-        c, s = cs.SX.sym("cos_q", n), cs.SX.sym("sin_q", n)
-        x = task_coordinates(spec.task, rb.tool, rb.rotation)
-        J = cs.jacobian(x, rb.q)
-        g = rb.gravity if rb.gravity is not None else cs.SX.zeros(n)
-        xt, Jt, Mt, gt = x, J, rb.M, g
-    else:
-        c, s = tr.c, tr.s
-        xt = task_coordinates(spec.task, tr.tool, tr.rotation)
-        Jt = task_jacobian(spec.task, tr.tool, tr.rotation, tr.velocity_jacobian)
-        Mt, gt = tr.M, tr.gravity
-        of_q = (cs.vertcat(c, s), cs.vertcat(cs.cos(rb.q), cs.sin(rb.q)))
-        x, J = cs.substitute(xt, *of_q), cs.substitute(Jt, *of_q)
-        g = rb.gravity if rb.gravity is not None else cs.SX.zeros(n)
-        check_task_jacobian(spec, rb.q, x, J)
+    if tr is None:
+        raise ValueError("derive_kernels needs the model's trig form (build_rigid_body_model)")
+    xt = task_coordinates(spec.task, tr.tool, tr.rotation)
+    Jt = task_jacobian(spec.task, tr.tool, tr.rotation, tr.velocity_jacobian)
+    x, J = tr.to_q(xt), tr.to_q(Jt)
+    g = rb.gravity if rb.gravity is not None else cs.SX.zeros(n)
+    check_task_jacobian(spec, rb.q, x, J)
     sweeps = spec.jacobi_sweeps or default_sweeps(n)
     return KernelDerivation(
         spec=spec, rb=rb, q=rb.q, x=x, J=J, M=rb.M, g=g, sweeps=sweeps,
-        c=c, s=s, xt=xt, Jt=Jt, Mt=Mt, gt=gt,
+        c=tr.c, s=tr.s, xt=xt, Jt=Jt, Mt=tr.M, gt=tr.gravity,
     )  # fmt: skip
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 
 import casadi as cs
 import numpy as np
@@ -26,9 +27,8 @@ class RigidBodyModel:
     3-vector position of the end-effector frame origin in the task frame (``task.frame``, by
     default the base frame); ``rotation`` the 3 x 3 orientation of the end-effector frame in the
     task frame; ``gravity`` the n-vector gravity torque g(q) for the spec's gravity vector (so
-    that u = u_law + g(q) compensates it); ``velocity_jacobian`` the 6 x n geometric Jacobian
-    [v; omega] of the end-effector frame (origin velocity and angular velocity, both in the task
-    frame), from the joint axes and origins of the kinematic chain.
+    that u = u_law + g(q) compensates it); ``trig`` the same quantities, and the geometric
+    Jacobian, as SX of (q, cos q, sin q) (TrigForm, for the kernels path).
     """
 
     q: cs.SX
@@ -36,7 +36,6 @@ class RigidBodyModel:
     tool: cs.SX
     rotation: cs.SX | None = None
     gravity: cs.SX | None = None
-    velocity_jacobian: cs.SX | None = None
     trig: TrigForm | None = None
 
 
@@ -52,13 +51,25 @@ class TrigForm:
     d/dq = d/dq|_(c,s) - diag(s) d/dc + diag(c) d/ds (derive/general.py).
     """
 
+    q: cs.SX
     c: cs.SX
     s: cs.SX
     M: cs.SX
     tool: cs.SX
     rotation: cs.SX
     gravity: cs.SX
+    #: 6 x n geometric Jacobian [v; omega] of the end-effector frame (origin velocity and
+    #: angular velocity, both in the task frame), from the kinematic chain's joint axes and origins
     velocity_jacobian: cs.SX
+
+    @cached_property
+    def _trig_of_q(self) -> tuple[cs.SX, cs.SX]:
+        # built once, so that every substituted expression shares the same cos(q), sin(q) nodes
+        return cs.vertcat(self.c, self.s), cs.vertcat(cs.cos(self.q), cs.sin(self.q))
+
+    def to_q(self, expr: cs.SX) -> cs.SX:
+        """``expr`` (SX of q, c, s) as SX of q alone: c = cos(q), s = sin(q) substituted."""
+        return cs.substitute(expr, *self._trig_of_q)
 
 
 def build_rigid_body_model(spec: RobotSpec) -> RigidBodyModel:
@@ -100,21 +111,14 @@ def build_rigid_body_model(spec: RobotSpec) -> RigidBodyModel:
     gravity = kd.gravity_term(base, q)[6:] if spec.gravity_compensation else cs.SX.zeros(n)
     jac = _velocity_jacobian(kd, spec.ee_frame, q, t_base[:3, :3].T)
     trig = TrigForm(
-        c=c, s=s, M=M, tool=tool, rotation=rotation, gravity=gravity, velocity_jacobian=jac
+        q=q, c=c, s=s, M=M, tool=tool, rotation=rotation, gravity=gravity, velocity_jacobian=jac
     )
-    cs_q = cs.vertcat(c, s)
-    trig_q = cs.vertcat(cs.cos(q), cs.sin(q))
-
-    def of_q(expr: cs.SX) -> cs.SX:
-        return cs.substitute(expr, cs_q, trig_q)
-
     return RigidBodyModel(
         q=q,
-        M=of_q(M),
-        tool=of_q(tool),
-        rotation=of_q(rotation),
-        gravity=of_q(gravity),
-        velocity_jacobian=of_q(jac),
+        M=trig.to_q(M),
+        tool=trig.to_q(tool),
+        rotation=trig.to_q(rotation),
+        gravity=trig.to_q(gravity),
         trig=trig,
     )
 
