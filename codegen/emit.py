@@ -127,7 +127,8 @@ def _model_c(spec: RobotSpec, funcs: dict[str, cs.Function], stamp: str) -> str:
         + f"    {funcs['energy'].name()},\n"
         + f"    &{name}_limits,\n"
         + f"    &{name}_monitor,\n"
-        + f"    &{name}_estimator\n"
+        + f"    &{name}_estimator,\n"
+        + "    NULL, NULL /* step_factor, step_law: the one-stage robust law */\n"
         + "};\n\n"
         + f"const phf_model *{name}_model(void) {{ return &{name}_model_desc; }}\n"
     )

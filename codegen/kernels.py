@@ -2,7 +2,7 @@
 
 ``<robot>_laws.c/.h`` hold the CasADi kernels k0, kda and jacobian (derive/general.py);
 ``<robot>_model.c`` holds the ``phf_kernels`` descriptor (runtime/include/phforce_kernels.h) and
-four small wrappers with CasADi's signature around the runtime's general-n laws
+six small wrappers with CasADi's signature around the runtime's general-n laws
 (``phf_kernels_law`` and friends), so that the ``phf_model`` descriptor -- and therefore the
 controller, phf_step, phf_law, phf_terms and the ctypes binding -- are the same for both paths.
 The descriptor is written with designated initialisers (independent of the field order).
@@ -26,9 +26,14 @@ KERNELS_WORK = 2048
 KERNEL_PTRS = 8
 
 
+#: wrappers whose runtime function is instantiated here for the compile-time n
+#: (phforce_kernels_law.h): the robust law and phf_step's two stages of it
+_INLINE_N = {"law": "law_i", "step_factor": "step_factor_i", "step_law": "law_finish_i"}
+
+
 def _wrapper(name: str, what: str, n: int) -> str:
-    # the robust law is instantiated here for the compile-time n (phforce_kernels_law.h)
-    call = f"phf_kernels_law_i({n}, " if what == "law" else f"phf_kernels_{what}("
+    inline = _INLINE_N.get(what)
+    call = f"phf_kernels_{inline}({n}, " if inline else f"phf_kernels_{what}("
     return (
         f"static int {name}_{what}(const double **arg, double **res, phf_int *iw, double *w,\n"
         f"    int mem) {{\n"
@@ -83,7 +88,10 @@ def _model_c(
         + f"    {base._c_double(kd.tol)}, /* jacobi_tol */\n"
         + f"    {base._c_double(kd.cond_max)} /* cond_A_max */\n"
         + "};\n\n"
-        + "".join(_wrapper(name, w, n) for w in ("law", "law_standard", "terms", "energy"))
+        + "".join(
+            _wrapper(name, w, n)
+            for w in ("law", "law_standard", "terms", "energy", "step_factor", "step_law")
+        )
         + base._safety_c(spec)
         + base._estimator_c(spec)
         + f"static const phf_model {name}_model_desc = {{\n"
@@ -105,7 +113,9 @@ def _model_c(
         + f"    .energy = {name}_energy,\n"
         + f"    .limits = &{name}_limits,\n"
         + f"    .monitor = &{name}_monitor,\n"
-        + f"    .estimator = &{name}_estimator\n"
+        + f"    .estimator = &{name}_estimator,\n"
+        + f"    .step_factor = {name}_step_factor,\n"
+        + f"    .step_law = {name}_step_law\n"
         + "};\n\n"
         + f"const phf_model *{name}_model(void) {{ return &{name}_model_desc; }}\n\n"
         + f"const phf_kernels *{name}_kernels(void) {{ return &{name}_kernels_desc; }}\n"

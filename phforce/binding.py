@@ -104,6 +104,8 @@ class _Model(ctypes.Structure):
         ("limits", ctypes.POINTER(Limits)),
         ("monitor", ctypes.POINTER(MonitorConfig)),
         ("estimator", ctypes.c_void_p),  # const phf_estimator_config * (cestimators._Config)
+        ("step_factor", _FN),  # NULL (None) for closed-form models
+        ("step_law", _FN),
     ]
 
 

@@ -41,6 +41,11 @@ def test_c_fuzz_driver_under_sanitizers(robot, tmp_path):
     assert proc.returncode == 0, proc.stdout + proc.stderr[-4000:]
     assert f"{FUZZ_ITERATIONS} passed, 0 failed" in proc.stdout
     assert "runtime error" not in proc.stderr
+    # kernels-path robots: phf_step's two-stage robust law against the one-stage twin
+    twin = f"twin: {FUZZ_ITERATIONS // 2} compared, 0 differed"
+    assert (twin if "kernels" in (gen / f"{robot}_model.c").read_text() else "twin: 0") in (
+        proc.stdout
+    ), proc.stdout
 
 
 _any = st.floats(allow_nan=True, allow_infinity=True, allow_subnormal=True, width=64)

@@ -5,6 +5,7 @@ the eigensolver's fixed sweep count."""
 from __future__ import annotations
 
 import ctypes
+import platform
 import subprocess
 
 import numpy as np
@@ -17,17 +18,29 @@ from phforce.paths import runtime_dir
 _DP = ctypes.POINTER(ctypes.c_double)
 
 
-def test_linalg_unit_tests_in_c(tmp_path):
-    """runtime/tests/test_linalg.c under ASan/UBSan, strict warnings."""
+def _gcc() -> bool:
+    """Whether the C compiler is GCC (the SSE2 pair is GCC-only), not clang posing as cc."""
+    out = subprocess.run([compiler(), "-dM", "-E", "-x", "c", "/dev/null"], capture_output=True,
+                         text=True).stdout  # fmt: skip
+    return "__GNUC__" in out and "__clang__" not in out
+
+
+@pytest.mark.parametrize("vector", [True, False], ids=["vector", "PHF_LA_NO_VECTOR"])
+def test_linalg_unit_tests_in_c(tmp_path, vector):
+    """runtime/tests/test_linalg.c under ASan/UBSan, strict warnings; with the SSE2 lockstep
+    eigensolver pair where GCC on x86-64 builds it, and with the scalar fallback."""
     rt = runtime_dir()
     exe = compile_sanitized_executable(
         [rt / "tests" / "test_linalg.c", rt / "src" / "linalg.c"],
         tmp_path / "test_linalg",
         [rt / "include", rt / "src"],
+        () if vector else ("-DPHF_LA_NO_VECTOR",),
     )
     proc = subprocess.run([str(exe)], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert " 0 failed" in proc.stdout
+    sse2 = vector and platform.machine() in ("x86_64", "AMD64") and _gcc()
+    assert ("pair: sse2" if sse2 else "pair: scalar") in proc.stdout, proc.stdout
 
 
 @pytest.fixture(scope="module")

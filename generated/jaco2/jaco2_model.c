@@ -51,6 +51,18 @@ static int jaco2_energy(const double **arg, double **res, phf_int *iw, double *w
     return phf_kernels_energy(&jaco2_kernels_desc, arg, res, iw, w);
 }
 
+static int jaco2_step_factor(const double **arg, double **res, phf_int *iw, double *w,
+    int mem) {
+    (void)mem;
+    return phf_kernels_step_factor_i(6, &jaco2_kernels_desc, arg, res, iw, w);
+}
+
+static int jaco2_step_law(const double **arg, double **res, phf_int *iw, double *w,
+    int mem) {
+    (void)mem;
+    return phf_kernels_law_finish_i(6, &jaco2_kernels_desc, arg, res, iw, w);
+}
+
 /* [safety]: cond_J_max, force_range (N), sigma_max (N), tau_max (N m), tau_rate_max
  * (N m/s), safe damping D (N m s/rad) */
 static const phf_limits jaco2_limits = {
@@ -103,7 +115,9 @@ static const phf_model jaco2_model_desc = {
     .energy = jaco2_energy,
     .limits = &jaco2_limits,
     .monitor = &jaco2_monitor,
-    .estimator = &jaco2_estimator
+    .estimator = &jaco2_estimator,
+    .step_factor = jaco2_step_factor,
+    .step_law = jaco2_step_law
 };
 
 const phf_model *jaco2_model(void) { return &jaco2_model_desc; }

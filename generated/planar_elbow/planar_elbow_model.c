@@ -56,7 +56,8 @@ static const phf_model planar_elbow_model_desc = {
     planar_elbow_energy,
     &planar_elbow_limits,
     &planar_elbow_monitor,
-    &planar_elbow_estimator
+    &planar_elbow_estimator,
+    NULL, NULL /* step_factor, step_law: the one-stage robust law */
 };
 
 const phf_model *planar_elbow_model(void) { return &planar_elbow_model_desc; }

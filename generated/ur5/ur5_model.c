@@ -51,6 +51,18 @@ static int ur5_energy(const double **arg, double **res, phf_int *iw, double *w,
     return phf_kernels_energy(&ur5_kernels_desc, arg, res, iw, w);
 }
 
+static int ur5_step_factor(const double **arg, double **res, phf_int *iw, double *w,
+    int mem) {
+    (void)mem;
+    return phf_kernels_step_factor_i(6, &ur5_kernels_desc, arg, res, iw, w);
+}
+
+static int ur5_step_law(const double **arg, double **res, phf_int *iw, double *w,
+    int mem) {
+    (void)mem;
+    return phf_kernels_law_finish_i(6, &ur5_kernels_desc, arg, res, iw, w);
+}
+
 /* [safety]: cond_J_max, force_range (N), sigma_max (N), tau_max (N m), tau_rate_max
  * (N m/s), safe damping D (N m s/rad) */
 static const phf_limits ur5_limits = {
@@ -103,7 +115,9 @@ static const phf_model ur5_model_desc = {
     .energy = ur5_energy,
     .limits = &ur5_limits,
     .monitor = &ur5_monitor,
-    .estimator = &ur5_estimator
+    .estimator = &ur5_estimator,
+    .step_factor = ur5_step_factor,
+    .step_law = ur5_step_law
 };
 
 const phf_model *ur5_model(void) { return &ur5_model_desc; }

@@ -150,7 +150,24 @@ typedef struct {
      * NULL: the secant with fdot_cutoff_hz (phf_init fills the other fields with defaults).
      */
     const phf_estimator_config *estimator;
+    /**
+     * Optional (NULL: phf_step() evaluates jacobian, computes the conditioning bound and then
+     * calls law): phf_step()'s robust law in two stages that share one evaluation and
+     * factorisation of the model at q (kernels-path models, phforce_kernels_law.h).
+     * step_factor(q) -> (J (n*n, column-major), x (n), cond (1)) writes what jacobian writes and
+     * the same bound on cond_2(J) that phf_step() computes otherwise (bit-identical), keeps the
+     * factors in the work and returns PHF_FACTOR_*. step_law has law's signature and result and
+     * finishes it from those factors: call it only right after a PHF_FACTOR_READY step_factor at
+     * the same q, with the same work and nothing evaluated in between.
+     */
+    phf_casadi_fn step_factor;
+    phf_casadi_fn step_law;
 } phf_model;
+
+/** Return values of phf_model.step_factor. */
+#define PHF_FACTOR_READY 0  /**< J, x and cond written; step_law may follow */
+#define PHF_FACTOR_NO_LAW 1 /**< J, x and cond written, but the robust law is undefined at q */
+#define PHF_FACTOR_FAILED 2 /**< nothing valid written (a kernel failed, or a NULL argument) */
 
 /** Which law phf_step() runs. */
 typedef enum { PHF_ROBUST = 0, PHF_STANDARD = 1 } phf_mode;

@@ -39,6 +39,7 @@ typedef struct {
     double b1[PHF_KN], b2[PHF_KN], b3[PHF_KN], cwt[PHF_KN], dtw[PHF_KN], e[PHF_KN];
     double Xt[PHF_KNN], P[PHF_KNN], GJ[PHF_KNN], GM[PHF_KNN], dJ[PHF_KNN], dM[PHF_KNN];
     double R1[PHF_KNN], R2[PHF_KNN], R3[PHF_KNN], D[PHF_KNN];
+    double G[PHF_KNN]; /* J'J of phf_step's conditioning bound (step_factor) */
 } phf_kernels_ws;
 
 /* compile-time check: the scratch fits PHF_KERNELS_WORK doubles */
@@ -95,15 +96,26 @@ PHF_LA_INLINE int phf_kernels_eval_kda(const phf_kernels *k, const double *q, co
  * H and Z = W V. *residual gets the eigensolver's relative off-diagonal residual (+INFINITY when
  * A is not positive definite or cond(A) > cond_A_max: J singular or nearly, PHF_KERNELS_EJAC);
  * with check != 0 a residual above the model's tolerance is an error (PHF_KERNELS_EEIG).
+ * With cond != NULL, also phf_step's bound on cond_2(J) (phf_la_cond_bound_i after
+ * PHF_COND_SWEEPS(n) sweeps on G = J'J, as controller.c's cond2 computes it), its eigensolver
+ * run in lockstep with A's (phf_la_jacobi_pair_i); written whenever k0 succeeded, also when M is
+ * not positive definite.
  */
 PHF_LA_INLINE int phf_kernels_factor_i(const int n, const phf_kernels *k, const double *q,
                                        phf_int *iw, double *w, phf_kernels_ws *s, int check,
-                                       double *residual) {
+                                       double *residual, double *cond) {
     int i, j, st, singular;
     double res;
     st = phf_kernels_eval_k0(n, k, q, iw, w, s);
     if (st != PHF_KERNELS_OK) return st;
-    if (phf_la_chol_i(n, s->M, s->L, s->rl) != 0) return PHF_KERNELS_EMASS;
+    if (cond != NULL) phf_la_gram_i(n, s->J, s->G);
+    if (phf_la_chol_i(n, s->M, s->L, s->rl) != 0) {
+        if (cond != NULL) { /* the bound alone (a fault follows: another path is fine) */
+            phf_la_jacobi_eig_i(n, s->G, PHF_COND_SWEEPS(n));
+            *cond = phf_la_cond_bound_i(n, s->G);
+        }
+        return PHF_KERNELS_EMASS;
+    }
     phf_la_chol_solve_right_i(n, s->L, s->rl, s->J, s->W); /* s->W holds W' = J M^-1 */
     for (j = 0; j < n; ++j) /* A = J W, symmetric: the upper triangle, mirrored */
         for (i = 0; i <= j; ++i) {
@@ -113,7 +125,12 @@ PHF_LA_INLINE int phf_kernels_factor_i(const int n, const phf_kernels *k, const 
             s->A[i + j * n] = acc;
             s->A[j + i * n] = acc;
         }
-    phf_la_jacobi_i(n, s->A, s->V, s->lam, k->jacobi_sweeps);
+    if (cond != NULL) {
+        phf_la_jacobi_pair_i(n, s->A, s->G, s->V, s->lam, k->jacobi_sweeps, PHF_COND_SWEEPS(n));
+        *cond = phf_la_cond_bound_i(n, s->G);
+    } else {
+        phf_la_jacobi_i(n, s->A, s->V, s->lam, k->jacobi_sweeps);
+    }
     for (i = 0; i < n; ++i) {
         s->s[i] = sqrt(s->lam[i]);
         s->is[i] = 1.0 / s->s[i];
@@ -244,8 +261,12 @@ PHF_LA_INLINE void phf_kernels_grad_u(int n, int m, const double *f, const doubl
     for (i = m; i < n; ++i) out[i] = ks * (x[i] - s_star[i - m]);
 }
 
-PHF_LA_INLINE int phf_kernels_law_i(const int n, const phf_kernels *k, const double **arg,
-                                    double **res, phf_int *iw, double *w) {
+/*
+ * The robust law after phf_kernels_factor_i succeeded at arg[0] = q with this work (the factors
+ * are in the scratch): momenta, C w (one kda call) and eqs 27-34. Signature of phf_model.law.
+ */
+PHF_LA_INLINE int phf_kernels_law_finish_i(const int n, const phf_kernels *k, const double **arg,
+                                           double **res, phf_int *iw, double *w) {
     const double *q = arg[0], *qdot = arg[1], *f = arg[2], *fdot = arg[3], *sigma = arg[4];
     const double *params = arg[5];
     const int m = k->m;
@@ -258,8 +279,6 @@ PHF_LA_INLINE int phf_kernels_law_i(const int n, const phf_kernels *k, const dou
     kpi = params[2];
     ksigma = params[3];
     big_k = params[0] + 1.0;
-    st = phf_kernels_factor_i(n, k, q, iw, w, s, 1, NULL);
-    if (st != PHF_KERNELS_OK) return st;
     phf_kernels_momenta_i(n, qdot, s);
     phf_la_mv_n_i(n, s->J, qdot, s->xdot);
     phf_kernels_grad_u(n, m, f, params, s->x, s->du);
@@ -284,6 +303,39 @@ PHF_LA_INLINE int phf_kernels_law_i(const int n, const phf_kernels *k, const dou
         for (i = 0; i < m; ++i) res[1][i] = ksigma * s->b2[i];
     }
     return PHF_KERNELS_OK;
+}
+
+/* The robust law, signature of phf_model.law: factor at q, then phf_kernels_law_finish_i. */
+PHF_LA_INLINE int phf_kernels_law_i(const int n, const phf_kernels *k, const double **arg,
+                                    double **res, phf_int *iw, double *w) {
+    int st;
+    if (arg[0] == NULL) return PHF_KERNELS_EARG;
+    st = phf_kernels_factor_i(n, k, arg[0], iw, w, phf_kernels_scratch(k, w), 1, NULL, NULL);
+    if (st != PHF_KERNELS_OK) return st;
+    return phf_kernels_law_finish_i(n, k, arg, res, iw, w);
+}
+
+/*
+ * phf_model.step_factor (phforce.h): (q) -> (J (n x n), x (n), cond (1)). Factors the model at q
+ * for phf_kernels_law_finish_i and bounds cond_2(J) in lockstep (phf_kernels_factor_i). Returns
+ * PHF_FACTOR_READY, PHF_FACTOR_NO_LAW (J, x and the bound written, but M is not positive
+ * definite, A is singular or the eigensolver's residual is above tolerance: no robust law at
+ * q), or PHF_FACTOR_FAILED (a kernel failed or an argument is NULL: nothing valid written).
+ */
+PHF_LA_INLINE int phf_kernels_step_factor_i(const int n, const phf_kernels *k,
+                                            const double **arg, double **res, phf_int *iw,
+                                            double *w) {
+    phf_kernels_ws *s = phf_kernels_scratch(k, w);
+    double cond = INFINITY;
+    int st;
+    if (arg[0] == NULL || res[0] == NULL || res[1] == NULL || res[2] == NULL)
+        return PHF_FACTOR_FAILED;
+    st = phf_kernels_factor_i(n, k, arg[0], iw, w, s, 1, NULL, &cond);
+    if (st == PHF_KERNELS_EKERNEL) return PHF_FACTOR_FAILED;
+    memcpy(res[0], s->J, (size_t)(n * n) * sizeof(double));
+    memcpy(res[1], s->x, (size_t)n * sizeof(double));
+    res[2][0] = cond;
+    return st == PHF_KERNELS_OK ? PHF_FACTOR_READY : PHF_FACTOR_NO_LAW;
 }
 
 #endif /* PHFORCE_KERNELS_LAW_H */

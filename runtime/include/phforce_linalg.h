@@ -239,21 +239,28 @@ PHF_LA_INLINE void phf_la_jacobi_round_i(const int n, double *a, double *v, cons
     }
 }
 
+/* `sweeps` sweeps of n' - 1 round-robin rounds on a (every pair (p, q) once per sweep); v, when
+ * not NULL, accumulates the rotations (V <- V R) */
+PHF_LA_INLINE void phf_la_jacobi_sweeps_i(const int n, double *a, double *v, int sweeps) {
+    const int ne = n + (n & 1);
+    int r, sweep;
+    if (n == 1) sweeps = 0;
+    for (sweep = 0; sweep < sweeps; ++sweep) {
+        PHF_LA_UNROLL
+        for (r = 0; r < ne - 1; ++r) phf_la_jacobi_round_i(n, a, v, r);
+    }
+}
+
 /*
  * Cyclic Jacobi eigendecomposition of the symmetric a: exactly `sweeps` sweeps of n' - 1
  * round-robin rounds (every pair (p, q) once per sweep; convergence is quadratic like the
  * row-cyclic order's). a's diagonal becomes lam, v the eigenvectors: a_in = V diag(lam) V'.
  */
 PHF_LA_INLINE void phf_la_jacobi_i(const int n, double *a, double *v, double *lam, int sweeps) {
-    const int ne = n + (n & 1);
-    int i, j, r, sweep;
+    int i, j;
     for (j = 0; j < n; ++j)
         for (i = 0; i < n; ++i) PHF_AT(v, n, i, j) = i == j ? 1.0 : 0.0;
-    if (n == 1) sweeps = 0;
-    for (sweep = 0; sweep < sweeps; ++sweep) {
-        PHF_LA_UNROLL
-        for (r = 0; r < ne - 1; ++r) phf_la_jacobi_round_i(n, a, v, r);
-    }
+    phf_la_jacobi_sweeps_i(n, a, v, sweeps);
     for (i = 0; i < n; ++i) lam[i] = PHF_AT(a, n, i, i);
 }
 
@@ -262,14 +269,189 @@ PHF_LA_INLINE void phf_la_jacobi_i(const int n, double *a, double *v, double *la
  * Afterwards a's diagonal holds the eigenvalue estimates and its off-diagonal part E the residual.
  */
 PHF_LA_INLINE void phf_la_jacobi_eig_i(const int n, double *a, int sweeps) {
-    const int ne = n + (n & 1);
-    int r, sweep;
-    if (n == 1) sweeps = 0;
-    for (sweep = 0; sweep < sweeps; ++sweep) {
+    phf_la_jacobi_sweeps_i(n, a, NULL, sweeps);
+}
+
+/*
+ * Round-robin Jacobi sweeps on G = J'J of phf_step's conditioning check for n > 2 (the kernels
+ * law's own count is max(4, n)). Fixed, so every call takes the same path; an unconverged result
+ * only makes the reported bound (phf_la_cond_bound_i) larger, never smaller. UR5 over 200000 random poses with
+ * cond(J) <= 2e3: 5 sweeps leave some bounds infinite, 6 at most 2.5e-10 above the converged
+ * value (docs/design-general-n.md); `python benchmarks/check_cond_sweeps.py`: over 14314
+ * poses of the +-pi box (half near the elbow singularity) with cond(J) <= 2e3, at most 0.21 x
+ * the accuracy tests/test_cond_general.py asks for, and 1.1e-12 relative where cond(J) <= 100
+ * (UR5's cond_J_max). The seventh sweep this used to run bought nothing measurable.
+ */
+#define PHF_COND_SWEEPS(n) ((n) < 4 ? 5 : (n))
+
+/* g = J'J (n x n column-major): the upper triangle, mirrored */
+PHF_LA_INLINE void phf_la_gram_i(const int n, const double *J, double *g) {
+    int i, j, k;
+    for (j = 0; j < n; ++j)
+        for (i = 0; i <= j; ++i) {
+            double acc = 0.0;
+            for (k = 0; k < n; ++k) acc += J[k + i * n] * J[k + j * n];
+            g[i + j * n] = acc;
+            g[j + i * n] = acc;
+        }
+}
+
+/*
+ * An upper bound on cond_2(J) = sqrt(cond(G)) from G = J'J after Jacobi sweeps G <- Q'GQ (a's
+ * diagonal d, off-diagonal part E left): by Weyl's inequality every eigenvalue of G lies within
+ * ||E||_2 <= ||E||_F = e of the diagonal, so lmin >= dmin - e and lmax <= dmax + e, and
+ * sqrt((dmax + e) / (dmin - e)) bounds cond_2(J) from above (up to the rounding of the rotations,
+ * relative eps cond(J)^2); it equals cond_2(J) to that rounding once E is negligible. +INFINITY
+ * when dmin <= e.
+ */
+PHF_LA_INLINE double phf_la_cond_bound_i(const int n, const double *g) {
+    double dmin, dmax, off = 0.0, e;
+    int i, j;
+    dmin = dmax = g[0];
+    for (j = 1; j < n; ++j) {
+        double d = PHF_AT(g, n, j, j);
+        dmin = d < dmin ? d : dmin;
+        dmax = d > dmax ? d : dmax;
+        for (i = 0; i < j; ++i) off += PHF_AT(g, n, i, j) * PHF_AT(g, n, i, j);
+    }
+    e = sqrt(2.0 * off);
+    dmin -= e;
+    dmax += e;
+    if (!(dmin > 0.0) || !isfinite(dmax)) return INFINITY;
+    return sqrt(dmax / dmin);
+}
+
+/*
+ * Two symmetric matrices in lockstep: phf_la_jacobi_i(n, a, v, lam, sweeps_a) and
+ * phf_la_jacobi_eig_i(n, g, sweeps_g) in one pass (min(sweeps_a, sweeps_g) sweeps together, the
+ * rest on the matrix that needs them). The round-robin order does not depend on the
+ * data, so both matrices take the same rotation pairs (p, q) and each lane computes its own
+ * angles; with SSE2 (GCC, x86-64) the two matrices are interleaved as the two lanes of 2-double
+ * vectors, and g's eigenvalues cost little more than a's eigendecomposition alone. Every lane
+ * does exactly the scalar routine's operations in the same order, so a, v, lam and g are
+ * bit-identical to the two separate calls (which are the fallback: other compilers, or
+ * PHF_LA_NO_VECTOR).
+ */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__SSE2__) && !defined(PHF_LA_NO_VECTOR)
+#include <emmintrin.h>
+#define PHF_LA_PAIR_SSE2 1 /* (for tests: which phf_la_jacobi_pair_i is compiled) */
+
+/* one round of phf_la_jacobi_round_i on both lanes of ag (column-major, n x n 2-vectors); v
+ * follows lane 0's rotations */
+PHF_LA_INLINE void phf_la_jacobi_round2_i(const int n, __m128d *ag, double *v, const int r) {
+    const int ne = n + (n & 1), half = ne / 2 < 4 ? ne / 2 : 4; /* n <= PHF_LA_MAX_N = 8 */
+    const __m128d one = _mm_set1_pd(1.0), zero = _mm_setzero_pd(), two = _mm_set1_pd(2.0);
+    const __m128d sign = _mm_set1_pd(-0.0);
+    int k, l;
+    __m128d cc[4], ss[4];
+    int pp[4] = {0, 0, 0, 0}, qq[4] = {0, 0, 0, 0};
+    PHF_LA_UNROLL
+    for (k = 0; k < half; ++k) {
+        int p = k == 0 ? ne - 1 : (r + k) % (ne - 1);
+        int q = k == 0 ? r : (r - k + ne - 1) % (ne - 1);
+        __m128d apq, app, aqq, h, a2, b, sgb, rr, inv, c, sn, tapq, nz;
+        if (p > q) {
+            int tmp = p;
+            p = q;
+            q = tmp;
+        }
+        pp[k] = p;
+        qq[k] = q;
+        cc[k] = one;
+        ss[k] = zero;
+        if (q >= n) continue; /* the dummy index of an odd n */
+        apq = ag[p + q * n];
+        app = ag[p + p * n];
+        aqq = ag[q + q * n];
+        /* phf_la_jacobi_round_i's formulas; sg b as b with its sign flipped where h < 0 */
+        h = aqq - app;
+        b = two * apq;
+        sgb = _mm_xor_pd(b, _mm_and_pd(sign, _mm_cmplt_pd(h, zero)));
+        a2 = _mm_andnot_pd(sign, h);
+        rr = _mm_sqrt_pd(h * h + b * b);
+        inv = one / _mm_sqrt_pd(two * rr * (a2 + rr));
+        c = (a2 + rr) * inv;
+        sn = sgb * inv;
+        tapq = sgb * apq * two * rr * inv * inv;
+        nz = _mm_cmpneq_pd(apq, zero); /* apq == 0: already diagonal in (p, q) */
+        c = _mm_or_pd(_mm_and_pd(nz, c), _mm_andnot_pd(nz, one));
+        sn = _mm_and_pd(nz, sn);
+        tapq = _mm_and_pd(nz, tapq);
+        cc[k] = c;
+        ss[k] = sn;
+        ag[p + p * n] = app - tapq;
+        ag[q + q * n] = aqq + tapq;
+        ag[p + q * n] = zero;
+        ag[q + p * n] = zero;
+    }
+    PHF_LA_UNROLL
+    for (k = 0; k < half; ++k) {
         PHF_LA_UNROLL
-        for (r = 0; r < ne - 1; ++r) phf_la_jacobi_round_i(n, a, NULL, r);
+        for (l = k + 1; l < half; ++l) {
+            const int pk = pp[k], qk = qq[k], pl = pp[l], ql = qq[l];
+            const __m128d ck = cc[k], sk = ss[k], cl = cc[l], sl = ss[l];
+            if (qk >= n) {
+                __m128d x0 = ag[pk + pl * n], x1 = ag[pk + ql * n];
+                __m128d y0 = cl * x0 - sl * x1, y1 = sl * x0 + cl * x1;
+                ag[pk + pl * n] = ag[pl + pk * n] = y0;
+                ag[pk + ql * n] = ag[ql + pk * n] = y1;
+            } else if (ql >= n) {
+                __m128d x0 = ag[pk + pl * n], x1 = ag[qk + pl * n];
+                __m128d y0 = ck * x0 - sk * x1, y1 = sk * x0 + ck * x1;
+                ag[pk + pl * n] = ag[pl + pk * n] = y0;
+                ag[qk + pl * n] = ag[pl + qk * n] = y1;
+            } else {
+                __m128d x00 = ag[pk + pl * n], x01 = ag[pk + ql * n];
+                __m128d x10 = ag[qk + pl * n], x11 = ag[qk + ql * n];
+                __m128d y00 = cl * x00 - sl * x01, y01 = sl * x00 + cl * x01;
+                __m128d y10 = cl * x10 - sl * x11, y11 = sl * x10 + cl * x11;
+                __m128d z00 = ck * y00 - sk * y10, z10 = sk * y00 + ck * y10;
+                __m128d z01 = ck * y01 - sk * y11, z11 = sk * y01 + ck * y11;
+                ag[pk + pl * n] = ag[pl + pk * n] = z00;
+                ag[pk + ql * n] = ag[ql + pk * n] = z01;
+                ag[qk + pl * n] = ag[pl + qk * n] = z10;
+                ag[qk + ql * n] = ag[ql + qk * n] = z11;
+            }
+        }
+    }
+    PHF_LA_UNROLL
+    for (k = 0; k < half; ++k) { /* V <- V R (lane 0's rotations) */
+        if (qq[k] >= n) continue;
+        phf_la_rotate_columns_i(n, v + pp[k] * n, v + qq[k] * n, _mm_cvtsd_f64(cc[k]),
+                                _mm_cvtsd_f64(ss[k]));
     }
 }
+
+PHF_LA_INLINE void phf_la_jacobi_pair_i(const int n, double *a, double *g, double *v,
+                                        double *lam, const int sweeps_a, const int sweeps_g) {
+    const int ne = n + (n & 1);
+    const int both = n == 1 ? 0 : (sweeps_a < sweeps_g ? sweeps_a : sweeps_g);
+    __m128d ag[PHF_LA_MAX_N * PHF_LA_MAX_N];
+    int i, j, r, sweep;
+    for (j = 0; j < n; ++j)
+        for (i = 0; i < n; ++i) PHF_AT(v, n, i, j) = i == j ? 1.0 : 0.0;
+    PHF_LA_UNROLL
+    for (i = 0; i < n * n; ++i) ag[i] = _mm_set_pd(g[i], a[i]); /* lane 0: a, lane 1: g */
+    for (sweep = 0; sweep < both; ++sweep) {
+        PHF_LA_UNROLL
+        for (r = 0; r < ne - 1; ++r) phf_la_jacobi_round2_i(n, ag, v, r);
+    }
+    PHF_LA_UNROLL
+    for (i = 0; i < n * n; ++i) {
+        _mm_storel_pd(a + i, ag[i]);
+        _mm_storeh_pd(g + i, ag[i]);
+    }
+    phf_la_jacobi_sweeps_i(n, a, v, sweeps_a - both);
+    phf_la_jacobi_sweeps_i(n, g, NULL, sweeps_g - both);
+    for (i = 0; i < n; ++i) lam[i] = PHF_AT(a, n, i, i);
+}
+#else
+PHF_LA_INLINE void phf_la_jacobi_pair_i(const int n, double *a, double *g, double *v,
+                                        double *lam, const int sweeps_a, const int sweeps_g) {
+    phf_la_jacobi_i(n, a, v, lam, sweeps_a);
+    phf_la_jacobi_eig_i(n, g, sweeps_g);
+}
+#endif
 
 /* max_{p<q} |a_pq| / sqrt(lam_p lam_q), given is = 1 / sqrt(lam); +INFINITY if lam is not > 0 */
 PHF_LA_INLINE double phf_la_offdiag_i(const int n, const double *a, const double *lam,

@@ -14,18 +14,6 @@
 #include <stdint.h>
 #include <string.h>
 
-/*
- * Round-robin Jacobi sweeps on G = J'J for n > 2 (phforce_linalg.h): the kernels path's count
- * max(4, n). Fixed, so every call takes the same path; an unconverged result only makes the
- * reported bound larger (cond2_jacobi), never smaller. UR5 over 200000 random poses with
- * cond(J) <= 2e3: 5 sweeps leave some bounds infinite, 6 at most 2.5e-10 above the converged
- * value (docs/design-general-n.md); `python benchmarks/check_cond_sweeps.py`: over 14314
- * poses of the +-pi box (half near the elbow singularity) with cond(J) <= 2e3, at most 0.21 x
- * the accuracy tests/test_cond_general.py asks for, and 1.1e-12 relative where cond(J) <= 100
- * (UR5's cond_J_max). The seventh sweep this used to run bought nothing measurable.
- */
-#define PHF_COND_SWEEPS(n) ((n) < 4 ? 5 : (n))
-
 /* compile-time check: cond2's switch covers every n up to PHF_MAX_N */
 typedef char phf_cond_covers_max_n[(PHF_MAX_N <= 8 && PHF_LA_MAX_N >= PHF_MAX_N) ? 1 : -1];
 
@@ -62,37 +50,16 @@ static int check_limits(const phf_limits *l, int n, int m) {
 }
 
 /*
- * n > 2: G = J'J, then PHF_COND_SWEEPS(n) Jacobi sweeps G <- Q'GQ (eigenvalues kept). With d the
- * diagonal and E the off-diagonal part left, Weyl's inequality puts every eigenvalue of G within
- * ||E||_2 <= ||E||_F = e of the diagonal: lmin >= dmin - e, lmax <= dmax + e. The result
- * sqrt((dmax + e) / (dmin - e)) is therefore an upper bound on cond_2(J) (up to the rounding of
- * the rotations, relative eps cond(J)^2), equal to it to that rounding once E is negligible;
- * +INFINITY when dmin <= e. Inlined for each compile-time n (the switch in cond2).
+ * n > 2: G = J'J, then PHF_COND_SWEEPS(n) Jacobi sweeps G <- Q'GQ (eigenvalues kept) and the
+ * guaranteed upper bound phf_la_cond_bound_i (phforce_linalg.h). Inlined for each compile-time n
+ * (the switch in cond2). The kernels path's phf_step computes the same bound in lockstep with
+ * its law's eigensolver (phf_kernels_step_factor_i), bit-identical to this.
  */
 PHF_LA_INLINE double cond2_jacobi(const int n, const double *J) {
     double g[PHF_MAX_N * PHF_MAX_N];
-    double dmin, dmax, off = 0.0, e;
-    int i, j, k;
-    for (j = 0; j < n; ++j) /* G = J'J: the upper triangle, mirrored */
-        for (i = 0; i <= j; ++i) {
-            double acc = 0.0;
-            for (k = 0; k < n; ++k) acc += J[k + i * n] * J[k + j * n];
-            g[i + j * n] = acc;
-            g[j + i * n] = acc;
-        }
+    phf_la_gram_i(n, J, g);
     phf_la_jacobi_eig_i(n, g, PHF_COND_SWEEPS(n));
-    dmin = dmax = g[0];
-    for (j = 1; j < n; ++j) {
-        double d = g[j + j * n];
-        dmin = d < dmin ? d : dmin;
-        dmax = d > dmax ? d : dmax;
-        for (i = 0; i < j; ++i) off += g[i + j * n] * g[i + j * n];
-    }
-    e = sqrt(2.0 * off);
-    dmin -= e;
-    dmax += e;
-    if (!(dmin > 0.0) || !isfinite(dmax)) return INFINITY;
-    return sqrt(dmax / dmin);
+    return phf_la_cond_bound_i(n, g);
 }
 
 /*
@@ -271,9 +238,32 @@ static int eval_jacobian(phf_controller *c, const double *q, double *J, double *
     return c->model->jacobian(c->arg, c->res, c->iw, c->w, 0) == 0 ? PHF_OK : PHF_ERR_EVAL;
 }
 
+/* the model's step_factor at q: J, x and the conditioning bound; a PHF_FACTOR_* code */
+static int eval_step_factor(phf_controller *c, const double *q, double *J, double *x,
+                            double *cond) {
+    c->arg[0] = q;
+    c->res[0] = J;
+    c->res[1] = x;
+    c->res[2] = cond;
+    return c->model->step_factor(c->arg, c->res, c->iw, c->w, 0);
+}
+
+static int eval_step_law(phf_controller *c, const double *q, const double *qdot, const double *f,
+                         const double *fdot, double *tau, double *sigma_dot) {
+    c->arg[0] = q;
+    c->arg[1] = qdot;
+    c->arg[2] = f;
+    c->arg[3] = fdot;
+    c->arg[4] = c->sigma;
+    c->arg[5] = c->params;
+    c->res[0] = tau;
+    c->res[1] = sigma_dot;
+    return c->model->step_law(c->arg, c->res, c->iw, c->w, 0) == 0 ? PHF_OK : PHF_ERR_EVAL;
+}
+
 int phf_step(phf_controller *c, const double *q, const double *qdot, const double *f, double dt,
              double *tau) {
-    int n, m, i, flags = PHF_OK, limited;
+    int n, m, i, flags = PHF_OK, limited, factored = 0, ready = 0;
     double sigma_dot[PHF_MAX_M];
     double J[PHF_MAX_N * PHF_MAX_N];
     double x[PHF_MAX_N], rdot[PHF_MAX_M], fdot[PHF_MAX_M];
@@ -291,11 +281,23 @@ int phf_step(phf_controller *c, const double *q, const double *qdot, const doubl
     for (i = 0; i < m; ++i)
         if (!(fabs(f[i]) <= c->limits.force_range[i]))
             return fault(c, qdot, tau, PHF_ERR_FORCE_RANGE);
-    if (eval_jacobian(c, q, J, x) != PHF_OK || !all_finite(J, n * n)) {
-        c->cond_J = INFINITY;
-        return fault(c, qdot, tau, PHF_ERR_SINGULAR);
+    /* the robust law in two stages where the model has them (J and cond from its factorisation,
+     * the same values), else the jacobian kernel and cond2 */
+    if (c->mode == PHF_ROBUST && c->model->step_factor != NULL && c->model->step_law != NULL) {
+        int st = eval_step_factor(c, q, J, x, &cond);
+        factored = 1;
+        ready = st == PHF_FACTOR_READY;
+        if ((st != PHF_FACTOR_READY && st != PHF_FACTOR_NO_LAW) || !all_finite(J, n * n)) {
+            c->cond_J = INFINITY;
+            return fault(c, qdot, tau, PHF_ERR_SINGULAR);
+        }
+    } else {
+        if (eval_jacobian(c, q, J, x) != PHF_OK || !all_finite(J, n * n)) {
+            c->cond_J = INFINITY;
+            return fault(c, qdot, tau, PHF_ERR_SINGULAR);
+        }
+        cond = cond2(J, n);
     }
-    cond = cond2(J, n);
     c->cond_J = cond;
     if (!(cond <= c->limits.cond_J_max)) return fault(c, qdot, tau, PHF_ERR_SINGULAR);
 
@@ -312,6 +314,10 @@ int phf_step(phf_controller *c, const double *q, const double *qdot, const doubl
         if (eval_standard(c, q, qdot, f, tau) != PHF_OK || !all_finite(tau, n))
             return fault(c, qdot, tau, PHF_ERR_EVAL);
         for (i = 0; i < m; ++i) sigma_dot[i] = 0.0;
+    } else if (factored) {
+        if (!ready || eval_step_law(c, q, qdot, f, fdot, tau, sigma_dot) != PHF_OK ||
+            !all_finite(tau, n) || !all_finite(sigma_dot, m))
+            return fault(c, qdot, tau, PHF_ERR_EVAL);
     } else if (eval_law(c, q, qdot, f, fdot, c->sigma, tau, sigma_dot) != PHF_OK ||
                !all_finite(tau, n) || !all_finite(sigma_dot, m)) {
         return fault(c, qdot, tau, PHF_ERR_EVAL);

@@ -3,13 +3,16 @@
  * fixed seed, a mix of plausible values and NaN, +-inf, huge, tiny, denormal, signed zeros and raw
  * random bit patterns, in q, qdot, f and dt, for a robust and a standard controller, with random
  * resets. Checks every call: a known status, a finite torque within tau_max, sigma finite and
- * inside its box. Built with sanitizers by tests/test_fuzz_step.py:
+ * inside its box. A model with phf_step's two-stage robust law (step_factor, step_law) also gets
+ * a twin robust controller on a copy of the model without them (jacobian, cond2, law): every
+ * robust call must give it the same status, torque, sigma and cond_J, bit for bit. Built with sanitizers by tests/test_fuzz_step.py:
  *
  *   cc -std=c99 ... -fsanitize=address,undefined -DPHF_ROBOT_MODEL_H='"<robot>_model.h"'
  *      -DPHF_ROBOT_MODEL_FN=<robot>_model fuzz_step.c runtime/src/\*.c generated/<robot>/\*.c -lm
  *   ./fuzz_step ITERATIONS SEED
  *
- * Prints the status histogram and "N passed, N failed"; exits non-zero on any failure.
+ * Prints the status histogram, "twin: N compared, N differed" and "N passed, N failed"; exits
+ * non-zero on any failure.
  */
 #include "phforce.h"
 #include PHF_ROBOT_MODEL_H
@@ -60,10 +63,12 @@ int main(int argc, char **argv) {
     const phf_model *model = PHF_ROBOT_MODEL_FN();
     long iterations = argc > 1 ? atol(argv[1]) : 1000000L;
     long it, passed = 0, failed = 0, hist[16];
-    phf_controller ctl[2];
+    phf_controller ctl[2], twin;
+    phf_model one_stage = *model; /* the twin's model: the one-stage robust law */
     phf_monitor mon;
-    double *work[2];
-    int n = model->n, m = model->m, k, i;
+    double *work[3];
+    long compared = 0, differed = 0;
+    int n = model->n, m = model->m, k, i, has_twin = model->step_factor != NULL;
     rng_state = argc > 2 ? strtoull(argv[2], NULL, 10) | 1ULL : 0x9E3779B97F4A7C15ULL;
     memset(hist, 0, sizeof(hist));
     for (k = 0; k < 2; ++k) {
@@ -74,6 +79,14 @@ int main(int argc, char **argv) {
             fprintf(stderr, "phf_init failed\n");
             return 2;
         }
+    }
+    one_stage.step_factor = NULL;
+    one_stage.step_law = NULL;
+    work[2] = (double *)malloc(phf_work_size(model) + sizeof(double));
+    if (work[2] == NULL ||
+        phf_init(&twin, &one_stage, PHF_ROBUST, work[2], phf_work_size(model)) != PHF_OK) {
+        fprintf(stderr, "phf_init failed\n");
+        return 2;
     }
     phf_monitor_init(&mon, model);
     for (it = 0; it < iterations; ++it) {
@@ -88,9 +101,26 @@ int main(int argc, char **argv) {
         }
         for (i = 0; i < m; ++i) f[i] = value(-120.0, 120.0, wild);
         dt = wild && next_u64() % 100 < 20 ? special() : model->period_s;
-        if (next_u64() % 1000 == 0) phf_reset(c);
+        if (next_u64() % 1000 == 0) {
+            phf_reset(c);
+            if (!(it & 1)) phf_reset(&twin);
+        }
         for (i = 0; i < n; ++i) tau[i] = NAN; /* must be overwritten */
         st = phf_step(c, q, qd, f, dt, tau);
+        if (has_twin && !(it & 1)) { /* the same call on the one-stage twin: identical results */
+            double tau2[PHF_MAX_N], cond1 = phf_cond_J(c), cond2;
+            int st2 = phf_step(&twin, q, qd, f, dt, tau2);
+            cond2 = phf_cond_J(&twin);
+            ++compared;
+            if (st2 != st || memcmp(tau, tau2, (size_t)n * sizeof(double)) != 0 ||
+                memcmp(&cond1, &cond2, sizeof(double)) != 0 ||
+                memcmp(phf_sigma(c), phf_sigma(&twin), (size_t)m * sizeof(double)) != 0) {
+                if (differed < 10)
+                    fprintf(stderr, "iteration %ld: two-stage status %d cond %.17g, one-stage %d "
+                                    "cond %.17g\n", it, st, cond1, st2, cond2);
+                ++differed;
+            }
+        }
         if (it & 1) { /* the monitor must not crash either, whatever it is fed */
         } else {
             phf_monitor_update(&mon, c, q, qd, f, tau, dt);
@@ -115,8 +145,10 @@ int main(int argc, char **argv) {
     printf("statuses:");
     for (k = -6; k <= 7; ++k)
         if (hist[(k + 8) & 15]) printf(" %d:%ld", k, hist[(k + 8) & 15]);
-    printf("\n%ld passed, %ld failed\n", passed, failed);
+    printf("\ntwin: %ld compared, %ld differed\n", compared, differed);
+    printf("%ld passed, %ld failed\n", passed, failed);
     free(work[0]);
     free(work[1]);
-    return failed == 0 ? 0 : 1;
+    free(work[2]);
+    return failed == 0 && differed == 0 ? 0 : 1;
 }

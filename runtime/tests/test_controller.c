@@ -87,7 +87,7 @@ static const phf_model fake = {"fake",     2,          1,         6,
                                fake_law,   fake_standard, fake_terms, 7,
                                3,          3,          4,         fake_params,
                                0.004,      10.0,       fake_jacobian, fake_energy,
-                               &fake_limits, &fake_monitor, NULL};
+                               &fake_limits, &fake_monitor, NULL, NULL, NULL};
 
 /* a 4-joint fake for the Jacobi path of the conditioning check: J fixed, cond_2(J) = 27.4533 */
 static const double fake4_J[16] = {2.0, 0.0, 1.0, 0.3, 1.0, 3.0, 0.0, 0.0,
@@ -119,7 +119,38 @@ static const phf_model fake4 = {"fake4",     4,          1,          8,
                                 fake4_law,   fake_standard, fake_terms, 7,
                                 3,           3,          4,          fake4_params,
                                 0.004,       10.0,       fake4_jacobian, fake_energy,
-                                &fake4_limits, &fake_monitor, &fake4_estimator};
+                                &fake4_limits, &fake_monitor, &fake4_estimator, NULL, NULL};
+
+/* fake4 with phf_step's two-stage robust law: step_factor returns fake4s_status and writes
+ * fake4_J, x = 0 and fake4s_cond; step_law is fake4_law plus 0.5 (so the test sees which ran) */
+static int fake4s_status = PHF_FACTOR_READY, fake4s_law_calls = 0;
+static double fake4s_cond = 27.0;
+static int fake4s_factor(const double **arg, double **res, phf_int *iw, double *w, int mem) {
+    (void)arg;
+    (void)iw;
+    (void)w;
+    (void)mem;
+    memcpy(res[0], fake4_J, sizeof(fake4_J));
+    memset(res[1], 0, 4 * sizeof(double));
+    res[2][0] = fake4s_cond;
+    return fake4s_status;
+}
+static int fake4s_law(const double **arg, double **res, phf_int *iw, double *w, int mem) {
+    int i;
+    (void)iw;
+    (void)w;
+    (void)mem;
+    ++fake4s_law_calls;
+    for (i = 0; i < 4; ++i) res[0][i] = arg[0][i] + 0.5;
+    res[1][0] = 0.0;
+    return 0;
+}
+static const phf_model fake4s = {"fake4s",    4,          1,          8,
+                                 fake4_law,   fake_standard, fake_terms, 7,
+                                 3,           3,          4,          fake4_params,
+                                 0.004,       10.0,       fake4_jacobian, fake_energy,
+                                 &fake4_limits, &fake_monitor, &fake4_estimator,
+                                 fake4s_factor, fake4s_law};
 
 int main(void) {
     phf_controller c;
@@ -243,6 +274,31 @@ int main(void) {
         CHECK(phf_init(&c4, &fake4, PHF_ROBUST, w4, sizeof(w4)) == PHF_OK);
         CHECK(phf_step(&c4, q4, qd4, f, 0.004, tau4) == PHF_LIMIT_TAU);
         CHECK(tau4[0] == 1.0 && tau4[1] == -9.0);
+        CHECK(fabs(phf_cond_J(&c4) - 27.45326300653721) < 1e-9);
+    }
+
+    /* the two-stage robust law (step_factor, step_law): its cond, its torque, its refusals */
+    {
+        phf_controller c4;
+        double w4[64], q4[4] = {1.0, -2.0, 3.0, 4.0}, qd4[4] = {0.0, 0.0, 0.0, 0.0}, tau4[4];
+        CHECK(phf_init(&c4, &fake4s, PHF_ROBUST, w4, sizeof(w4)) == PHF_OK);
+        CHECK(phf_step(&c4, q4, qd4, f, 0.004, tau4) == PHF_OK);
+        CHECK(tau4[0] == 1.5 && tau4[1] == -1.5 && fake4s_law_calls == 1);
+        CHECK(phf_cond_J(&c4) == 27.0); /* step_factor's bound, not a recomputation */
+        fake4s_cond = 31.0; /* above cond_J_max = 30: refused before the law */
+        CHECK(phf_step(&c4, q4, qd4, f, 0.004, tau4) == PHF_ERR_SINGULAR);
+        CHECK(phf_cond_J(&c4) == 31.0 && fake4s_law_calls == 1 && tau4[0] == 0.0);
+        fake4s_cond = 27.0;
+        fake4s_status = PHF_FACTOR_NO_LAW; /* J and cond valid, no robust law at q */
+        CHECK(phf_step(&c4, q4, qd4, f, 0.004, tau4) == PHF_ERR_EVAL);
+        CHECK(phf_cond_J(&c4) == 27.0 && fake4s_law_calls == 1);
+        fake4s_status = PHF_FACTOR_FAILED; /* nothing valid: as a failed jacobian */
+        CHECK(phf_step(&c4, q4, qd4, f, 0.004, tau4) == PHF_ERR_SINGULAR);
+        CHECK(isinf(phf_cond_J(&c4)) && fake4s_law_calls == 1);
+        fake4s_status = PHF_FACTOR_READY;
+        /* the standard mode does not use them: jacobian, cond2 and law_standard */
+        CHECK(phf_init(&c4, &fake4s, PHF_STANDARD, w4, sizeof(w4)) == PHF_OK);
+        CHECK(phf_step(&c4, q4, qd4, f, 0.004, tau4) >= PHF_OK && fake4s_law_calls == 1);
         CHECK(fabs(phf_cond_J(&c4) - 27.45326300653721) < 1e-9);
     }
 

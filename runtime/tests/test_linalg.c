@@ -2,8 +2,8 @@
  * Unit tests of the runtime's dense linear algebra (runtime/src/linalg.c, phforce_linalg.h) on
  * their own: Cholesky and its solves, the fixed-sweep Jacobi eigensolver (reconstruction,
  * orthogonality, residual, odd n, degenerate spectra, badly conditioned matrices,
- * non-positive-definite input), and the Sylvester identity
- * T X + X T = G. Every n from 1 to 8. Prints "N passed, N failed"; exits non-zero on a failure.
+ * non-positive-definite input), the lockstep pair of eigensolvers (bit-identical to the two
+ * separate calls), and the Sylvester identity T X + X T = G. Every n from 1 to 8. Prints "N passed, N failed"; exits non-zero on a failure.
  */
 #include <math.h>
 #include <stdio.h>
@@ -185,11 +185,61 @@ static void test_sylvester(int n) {
     for (i = 0; i < n; ++i) CHECK(fabs(x[i] - tmp[i]) < 1e-13 * n);
 }
 
+/* the same bits, except that any two NaNs match (their sign and payload carry nothing) */
+static int same(const double *x, const double *y, int len) {
+    int i;
+    for (i = 0; i < len; ++i)
+        if (!(isnan(x[i]) && isnan(y[i])) && memcmp(x + i, y + i, sizeof(double)) != 0) {
+            printf("  [%d]: %.17g != %.17g\n", i, x[i], y[i]);
+            return 0;
+        }
+    return 1;
+}
+
+/* phf_la_jacobi_pair_i against phf_la_jacobi_i + phf_la_jacobi_eig_i: the same bits, for equal
+ * and unequal sweep counts, spread, degenerate and already-diagonal spectra, and a NaN entry */
+static void test_pair(int n) {
+    static const int sweeps[5][2] = {{6, 6}, {4, 5}, {5, 4}, {0, 3}, {8, 8}};
+    double q[MAXN * MAXN], l[MAXN], a0[MAXN * MAXN], g0[MAXN * MAXN];
+    double a1[MAXN * MAXN], g1[MAXN * MAXN], v1[MAXN * MAXN], lam1[MAXN];
+    double a2[MAXN * MAXN], g2[MAXN * MAXN], v2[MAXN * MAXN], lam2[MAXN];
+    int c, k, i;
+    for (c = 0; c < 4; ++c)
+        for (k = 0; k < 5; ++k) {
+            for (i = 0; i < n; ++i) l[i] = c == 1 ? 2.0 : pow(10.0, 4.0 * urand());
+            random_orthogonal(n, q);
+            spd_from(n, q, l, a0);
+            for (i = 0; i < n; ++i) l[i] = pow(10.0, 6.0 * urand());
+            random_orthogonal(n, q);
+            spd_from(n, q, l, g0);
+            if (c == 2) /* a already diagonal: every rotation of lane 0 is the identity */
+                for (i = 0; i < n * n; ++i) a0[i] = i % (n + 1) == 0 ? l[i / (n + 1)] : 0.0;
+            if (c == 3 && n > 1) g0[IDX(0, 1, n)] = g0[IDX(1, 0, n)] = NAN;
+            memcpy(a1, a0, sizeof(a0));
+            memcpy(g1, g0, sizeof(g0));
+            memcpy(a2, a0, sizeof(a0));
+            memcpy(g2, g0, sizeof(g0));
+            phf_la_jacobi_pair_i(n, a1, g1, v1, lam1, sweeps[k][0], sweeps[k][1]);
+            phf_la_jacobi_i(n, a2, v2, lam2, sweeps[k][0]);
+            phf_la_jacobi_eig_i(n, g2, sweeps[k][1]);
+            CHECK(same(a1, a2, n * n));
+            CHECK(same(v1, v2, n * n));
+            CHECK(same(lam1, lam2, n));
+            CHECK(same(g1, g2, n * n));
+        }
+}
+
 int main(void) {
     int n;
+#ifdef PHF_LA_PAIR_SSE2
+    printf("pair: sse2\n");
+#else
+    printf("pair: scalar\n");
+#endif
     for (n = 1; n <= MAXN; ++n) {
         test_chol(n);
         test_jacobi(n);
+        test_pair(n);
         test_sylvester(n);
     }
     printf("%d passed, %d failed\n", passed, failed);
