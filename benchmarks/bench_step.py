@@ -7,8 +7,8 @@ For each robot (default: ur5 and planar_elbow) it
    records the generated C's size (``<robot>.c_bytes``: the .c and .h files) and the SX
    instruction counts of the emitted functions (``<robot>.sx_instructions``);
 2. compiles ``benchmarks/step_timer.c`` (a C harness, clock_gettime) against the generated code
-   and the runtime, with the same compiler and -O2, and times, each call on its own, over states
-   drawn in the spec's workspace:
+   and the runtime, with the same compiler and -O2, and times, each call on its own and one
+   function per pass, over states drawn in the spec's workspace:
    * ``<robot>.step_ns_median`` / ``_p99``: phf_step, the whole servo step (force-rate estimate,
      the input and conditioning checks of phforce.h's "Safety", the robust law, the limits,
      sigma);
