@@ -28,12 +28,14 @@ The Pinocchio C++ baseline (``pinocchio.<robot>.crba_jacobians_ns_median``) is b
 ``phforce bench`` merges both, so ratios come from one run.
 
 Usage: python benchmarks/bench_step.py [--robots ur5 planar_elbow] [--iterations N] [--callgrind]
-       [--cflags="-DPHF_NO_CLONES"] [--json FILE]   (--cflags with "=": its value starts with -)
+       [--cflags="-DPHF_NO_CLONES"] [--json FILE] [--keep DIR]
+       (--cflags with "=": its value starts with -)
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import platform
@@ -222,6 +224,11 @@ def main(argv: list[str] | None = None) -> int:
         'baseline build only) or "-mavx2 -mfma" (everything, the runtime too)',
     )
     p.add_argument("--json", help="write the flat JSON object here")
+    p.add_argument(
+        "--keep",
+        help="build in this folder and keep it (the harness <robot>_step_timer and its states "
+        "file, e.g. for callgrind_annotate) instead of a temporary one",
+    )
     args = p.parse_args(argv)
     cflags = tuple(args.cflags.split())
     doc: dict[str, object] = {
@@ -230,7 +237,13 @@ def main(argv: list[str] | None = None) -> int:
         "step.loadavg": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
         "step.cc": shutil.which(compiler()) or compiler(),
     }
-    with tempfile.TemporaryDirectory(prefix="phforce-bench-step-") as tmp:
+    if args.keep:
+        Path(args.keep).mkdir(parents=True, exist_ok=True)
+    with (
+        contextlib.nullcontext(args.keep)
+        if args.keep
+        else tempfile.TemporaryDirectory(prefix="phforce-bench-step-")
+    ) as tmp:
         for name in args.robots:
             if args.callgrind and shutil.which("valgrind") is None:
                 raise SystemExit("--callgrind needs valgrind on the PATH")

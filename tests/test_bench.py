@@ -77,3 +77,18 @@ def test_harness_flags_come_from_pinocchios_cmake_config():
     assert not any("$<" in d for d in defs)
     urdf, q_min, q_max, joints = bp.robot_setup("ur5")
     assert urdf.name == "ur5.urdf" and len(q_min) == len(q_max) == len(joints) == 6
+
+
+def test_eigensolver_benchmark_runs(tmp_path):
+    """benchmarks/bench_eig.py builds its harness on the shipped UR5 and writes the three
+    medians (a smoke test: the figures themselves are the script's output, not asserted)."""
+    path = REPO_ROOT / "benchmarks" / "bench_eig.py"
+    spec = importlib.util.spec_from_file_location("bench_eig", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    out = tmp_path / "eig.json"
+    assert mod.main(["--iterations", "200", "--warmup", "20", "--json", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["n"] == 6 and doc["states"] == 1000
+    for key in ("a", "g", "pair"):
+        assert doc[key]["median_ns"] > 0.0 and doc[key]["p99_ns"] >= doc[key]["median_ns"]
