@@ -155,8 +155,9 @@ typedef struct {
      * calls law): phf_step()'s robust law in two stages that share one evaluation and
      * factorisation of the model at q (kernels-path models, phforce_kernels_law.h).
      * step_factor(q) -> (J (n*n, column-major), x (n), cond (1)) writes what jacobian writes and
-     * the same bound on cond_2(J) that phf_step() computes otherwise (bit-identical), keeps the
-     * factors in the work and returns PHF_FACTOR_*. step_law has law's signature and result and
+     * the same bound on cond_2(J) that phf_step() computes otherwise (bit-identical where the
+     * compiler fuses no multiply-adds, as under -std=c99), keeps the factors in the work and
+     * returns PHF_FACTOR_*. step_law has law's signature and result and
      * finishes it from those factors: call it only right after a PHF_FACTOR_READY step_factor at
      * the same q, with the same work and nothing evaluated in between.
      */
