@@ -110,10 +110,7 @@ PHF_LA_INLINE int phf_kernels_factor_i(const int n, const phf_kernels *k, const 
     if (st != PHF_KERNELS_OK) return st;
     if (cond != NULL) phf_la_gram_i(n, s->J, s->G);
     if (phf_la_chol_i(n, s->M, s->L, s->rl) != 0) {
-        if (cond != NULL) { /* the bound alone (a fault follows: another path is fine) */
-            phf_la_jacobi_eig_i(n, s->G, PHF_COND_SWEEPS(n));
-            *cond = phf_la_cond_bound_i(n, s->G);
-        }
+        if (cond != NULL) *cond = phf_la_cond_gram_i(n, s->G); /* a fault follows */
         return PHF_KERNELS_EMASS;
     }
     phf_la_chol_solve_right_i(n, s->L, s->rl, s->J, s->W); /* s->W holds W' = J M^-1 */

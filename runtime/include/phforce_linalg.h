@@ -321,6 +321,13 @@ PHF_LA_INLINE double phf_la_cond_bound_i(const int n, const double *g) {
     return sqrt(dmax / dmin);
 }
 
+/* phf_step's bound on cond_2(J) from G = J'J (overwritten): PHF_COND_SWEEPS(n) eigenvalue-only
+ * sweeps, then phf_la_cond_bound_i */
+PHF_LA_INLINE double phf_la_cond_gram_i(const int n, double *g) {
+    phf_la_jacobi_eig_i(n, g, PHF_COND_SWEEPS(n));
+    return phf_la_cond_bound_i(n, g);
+}
+
 /*
  * Two symmetric matrices in lockstep: phf_la_jacobi_i(n, a, v, lam, sweeps_a) and
  * phf_la_jacobi_eig_i(n, g, sweeps_g) in one pass (min(sweeps_a, sweeps_g) sweeps together, the

@@ -58,8 +58,7 @@ static int check_limits(const phf_limits *l, int n, int m) {
 PHF_LA_INLINE double cond2_jacobi(const int n, const double *J) {
     double g[PHF_MAX_N * PHF_MAX_N];
     phf_la_gram_i(n, J, g);
-    phf_la_jacobi_eig_i(n, g, PHF_COND_SWEEPS(n));
-    return phf_la_cond_bound_i(n, g);
+    return phf_la_cond_gram_i(n, g);
 }
 
 /*
@@ -189,8 +188,10 @@ int phf_reset(phf_controller *c) {
     return phf_estimator_reset(&c->est) == PHF_OK ? PHF_OK : PHF_ERR_ARG;
 }
 
-static int eval_law(phf_controller *c, const double *q, const double *qdot, const double *f,
-                    const double *fdot, const double *sigma, double *tau, double *sigma_dot) {
+/* a robust law with law's signature: the model's law, or its step_law after step_factor */
+static int eval_law(phf_controller *c, phf_casadi_fn law, const double *q, const double *qdot,
+                    const double *f, const double *fdot, const double *sigma, double *tau,
+                    double *sigma_dot) {
     c->arg[0] = q;
     c->arg[1] = qdot;
     c->arg[2] = f;
@@ -199,7 +200,7 @@ static int eval_law(phf_controller *c, const double *q, const double *qdot, cons
     c->arg[5] = c->params;
     c->res[0] = tau;
     c->res[1] = sigma_dot;
-    return c->model->law(c->arg, c->res, c->iw, c->w, 0) == 0 ? PHF_OK : PHF_ERR_EVAL;
+    return law(c->arg, c->res, c->iw, c->w, 0) == 0 ? PHF_OK : PHF_ERR_EVAL;
 }
 
 static int eval_standard(phf_controller *c, const double *q, const double *qdot, const double *f,
@@ -248,22 +249,9 @@ static int eval_step_factor(phf_controller *c, const double *q, double *J, doubl
     return c->model->step_factor(c->arg, c->res, c->iw, c->w, 0);
 }
 
-static int eval_step_law(phf_controller *c, const double *q, const double *qdot, const double *f,
-                         const double *fdot, double *tau, double *sigma_dot) {
-    c->arg[0] = q;
-    c->arg[1] = qdot;
-    c->arg[2] = f;
-    c->arg[3] = fdot;
-    c->arg[4] = c->sigma;
-    c->arg[5] = c->params;
-    c->res[0] = tau;
-    c->res[1] = sigma_dot;
-    return c->model->step_law(c->arg, c->res, c->iw, c->w, 0) == 0 ? PHF_OK : PHF_ERR_EVAL;
-}
-
 int phf_step(phf_controller *c, const double *q, const double *qdot, const double *f, double dt,
              double *tau) {
-    int n, m, i, flags = PHF_OK, limited, factored = 0, ready = 0;
+    int n, m, i, flags = PHF_OK, limited, two_stage, ready = 1;
     double sigma_dot[PHF_MAX_M];
     double J[PHF_MAX_N * PHF_MAX_N];
     double x[PHF_MAX_N], rdot[PHF_MAX_M], fdot[PHF_MAX_M];
@@ -271,6 +259,9 @@ int phf_step(phf_controller *c, const double *q, const double *qdot, const doubl
     if (c == NULL || c->model == NULL || tau == NULL) return PHF_ERR_ARG;
     n = c->model->n;
     m = c->model->m;
+    /* the robust law in two stages where the model has them (phforce.h, phf_model.step_factor) */
+    two_stage = c->mode == PHF_ROBUST && c->model->step_factor != NULL &&
+                c->model->step_law != NULL;
     if (q == NULL || qdot == NULL || f == NULL) {
         for (i = 0; i < n; ++i) tau[i] = 0.0;
         return PHF_ERR_ARG;
@@ -281,11 +272,10 @@ int phf_step(phf_controller *c, const double *q, const double *qdot, const doubl
     for (i = 0; i < m; ++i)
         if (!(fabs(f[i]) <= c->limits.force_range[i]))
             return fault(c, qdot, tau, PHF_ERR_FORCE_RANGE);
-    /* the robust law in two stages where the model has them (J and cond from its factorisation,
-     * the same values), else the jacobian kernel and cond2 */
-    if (c->mode == PHF_ROBUST && c->model->step_factor != NULL && c->model->step_law != NULL) {
+    /* J and cond from the two-stage law's factorisation (the same values), else from the
+     * jacobian kernel and cond2 */
+    if (two_stage) {
         int st = eval_step_factor(c, q, J, x, &cond);
-        factored = 1;
         ready = st == PHF_FACTOR_READY;
         if ((st != PHF_FACTOR_READY && st != PHF_FACTOR_NO_LAW) || !all_finite(J, n * n)) {
             c->cond_J = INFINITY;
@@ -314,11 +304,9 @@ int phf_step(phf_controller *c, const double *q, const double *qdot, const doubl
         if (eval_standard(c, q, qdot, f, tau) != PHF_OK || !all_finite(tau, n))
             return fault(c, qdot, tau, PHF_ERR_EVAL);
         for (i = 0; i < m; ++i) sigma_dot[i] = 0.0;
-    } else if (factored) {
-        if (!ready || eval_step_law(c, q, qdot, f, fdot, tau, sigma_dot) != PHF_OK ||
-            !all_finite(tau, n) || !all_finite(sigma_dot, m))
-            return fault(c, qdot, tau, PHF_ERR_EVAL);
-    } else if (eval_law(c, q, qdot, f, fdot, c->sigma, tau, sigma_dot) != PHF_OK ||
+    } else if (!ready ||
+               eval_law(c, two_stage ? c->model->step_law : c->model->law, q, qdot, f, fdot,
+                        c->sigma, tau, sigma_dot) != PHF_OK ||
                !all_finite(tau, n) || !all_finite(sigma_dot, m)) {
         return fault(c, qdot, tau, PHF_ERR_EVAL);
     }
@@ -351,7 +339,7 @@ int phf_law(phf_controller *c, const double *q, const double *qdot, const double
     if (c == NULL || c->model == NULL || q == NULL || qdot == NULL || f == NULL || fdot == NULL ||
         sigma == NULL || tau == NULL || sigma_dot == NULL)
         return PHF_ERR_ARG;
-    return eval_law(c, q, qdot, f, fdot, sigma, tau, sigma_dot);
+    return eval_law(c, c->model->law, q, qdot, f, fdot, sigma, tau, sigma_dot);
 }
 
 int phf_law_standard(phf_controller *c, const double *q, const double *qdot, const double *f,
