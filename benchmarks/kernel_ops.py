@@ -2,7 +2,8 @@
 
 Where kda's instructions go: each piece is built alone as a CasADi function with common
 subexpressions eliminated (inputs and outputs not counted), and the two fused halves of kda
-(J's derivatives, M's derivatives) are counted on their own, next to the emitted kernels.
+(J's derivatives, M's derivatives) are counted on their own, next to the emitted kernels; M's
+both by CasADi's AD and written out (derive/inertia.py, what kda emits on the kernels path).
 
 Usage: python benchmarks/kernel_ops.py [--spec ur5]
 """
@@ -58,6 +59,12 @@ def main(argv: list[str] | None = None) -> int:
         "J's derivatives, fused": ops(dj, gj_),
         "M's derivatives, fused": ops(dm, gm_),
     }
+    dyn = kd.rb.trig.dynamics if kd.rb.trig is not None else None
+    if dyn is not None:  # what kda emits for M (derive/inertia.py)
+        dm_w, gm_w = dyn.directional(u), dyn.gradient(gm)
+        rows["dM[u], written out"] = ops(dm_w)
+        rows["grad <GM, M>, written out"] = ops(gm_w)
+        rows["M's, written out, fused"] = ops(dm_w, gm_w)
     emitted = {k: f.n_instructions() for k, f in kd.functions().items()}
     print(f"{spec.name}: emitted kernels (the stamp's counts): {emitted}")
     for name, count in rows.items():

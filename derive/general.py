@@ -9,8 +9,9 @@ identity (see docs/design-general-n.md and runtime/include/phforce_kernels.h):
   k0(q, cos q, sin q) -> (x, J, M, g)
   kda(q, cos q, sin q, u, GJ, GM) -> (dJ[u], dM[u], grad_q(<GJ, J> + <GM, M>))
 
-``kda`` fuses the forward directional derivative (cs.jtimes) and the reverse-mode gradient of a
-scalar (cs.gradient) in one function, so that CasADi shares the primal computation of both.
+``kda`` fuses the forward directional derivative and the reverse-mode gradient of a scalar in
+one function, so that they share the primal computation: J's by CasADi (cs.jtimes,
+cs.gradient), M's written out over world-frame composite inertias (derive/inertia.py).
 ``jacobian(q) -> (J, x)`` is emitted as well for phf_step (its conditioning check and the
 force-rate estimators' r = x[:m]).
 """
@@ -92,10 +93,16 @@ class KernelDerivation:
         z = cs.vertcat(q, c, s)
         dz = cs.vertcat(u, -s * u, c * u)
         dj = cs.jtimes(self.Jt, z, dz)
-        dm = cs.jtimes(self.Mt, z, dz)
-        scalar = cs.sum1(cs.sum2(gj * self.Jt)) + cs.sum1(cs.sum2(gm * self.Mt))
-        gz = cs.gradient(scalar, z)
-        grad = gz[:n] - s * gz[n : 2 * n] + c * gz[2 * n :]
+        dyn = self.rb.trig.dynamics if self.rb.trig is not None else None
+        if dyn is not None:  # M's derivatives written out (derive/inertia.py), J's by AD
+            dm = dyn.directional(u)
+            gz = cs.gradient(cs.sum1(cs.sum2(gj * self.Jt)), z)
+            grad = gz[:n] - s * gz[n : 2 * n] + c * gz[2 * n :] + dyn.gradient(gm)
+        else:
+            dm = cs.jtimes(self.Mt, z, dz)
+            scalar = cs.sum1(cs.sum2(gj * self.Jt)) + cs.sum1(cs.sum2(gm * self.Mt))
+            gz = cs.gradient(scalar, z)
+            grad = gz[:n] - s * gz[n : 2 * n] + c * gz[2 * n :]
         opts = {"cse": True}
         d = cs.densify  # the runtime reads dense column-major outputs (no structural zeros)
         k0 = cs.Function(

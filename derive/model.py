@@ -15,6 +15,7 @@ from functools import cached_property
 import casadi as cs
 import numpy as np
 
+from phforce.derive.inertia import WorldDynamics, world_dynamics
 from phforce.errors import ModelMismatchError, SpecError
 from phforce.spec import RobotSpec
 
@@ -61,6 +62,9 @@ class TrigForm:
     #: 6 x n geometric Jacobian [v; omega] of the end-effector frame (origin velocity and
     #: angular velocity, both in the task frame), from the kinematic chain's joint axes and origins
     velocity_jacobian: cs.SX
+    #: the composite-inertia form M and gravity come from (kernels path; None for the closed
+    #: form), with M's derivatives along q written out (derive/inertia.py)
+    dynamics: WorldDynamics | None = None
 
     @cached_property
     def _trig_of_q(self) -> tuple[cs.SX, cs.SX]:
@@ -73,7 +77,13 @@ class TrigForm:
 
 
 def build_rigid_body_model(spec: RobotSpec) -> RigidBodyModel:
-    """Build M(q) and the tool position for ``spec`` with adam-robotics (CasADi backend)."""
+    """Build M(q), g(q) and the tool pose for ``spec`` from adam-robotics' model (CasADi backend).
+
+    For the kernels path M and g come from world-frame composite inertias over adam's joint tree
+    (derive/inertia.py): equal to adam's CRBA and gravity term, cheaper to differentiate. The
+    closed-form path (n = 2) keeps adam's, from which its SX simplifies better (planar_elbow's
+    law: 821 SX instructions, 992 from the composite form).
+    """
     from adam.casadi import KinDynComputations
 
     # urdfdom (under adam) warns about the MuJoCo extension block; it is not part of the model
@@ -91,8 +101,12 @@ def build_rigid_body_model(spec: RobotSpec) -> RigidBodyModel:
     c, s = cs.SX.sym("cos_q", n), cs.SX.sym("sin_q", n)
     _trig_symbols(kd, q, c, s)
     base = cs.SX.eye(4)
-    m_full = kd.mass_matrix(base, q)
-    M = m_full[6:, 6:]
+    dyn: WorldDynamics | None = None
+    if spec.law == "kernels":  # differentiated in the kernels: the composite-inertia form
+        dyn = world_dynamics(kd, q, spec.gravity)
+        M, g_full = dyn.M, dyn.gravity
+    else:  # the closed form (n = 2) simplifies better from adam's own CRBA (law: 821 vs 992)
+        M, g_full = kd.mass_matrix(base, q)[6:, 6:], kd.gravity_term(base, q)[6:]
     frame = spec.task.frame or spec.base_frame
     try:
         t_ee = kd.forward_kinematics(spec.ee_frame, base, q)
@@ -108,11 +122,12 @@ def build_rigid_body_model(spec: RobotSpec) -> RigidBodyModel:
     # tool position and orientation in the task frame: R_b' (p_ee - p_b), R_b' R_ee
     tool = t_base[:3, :3].T @ (t_ee[:3, 3] - t_base[:3, 3])
     rotation = t_base[:3, :3].T @ t_ee[:3, :3]
-    gravity = kd.gravity_term(base, q)[6:] if spec.gravity_compensation else cs.SX.zeros(n)
+    gravity = g_full if spec.gravity_compensation else cs.SX.zeros(n)
     jac = _velocity_jacobian(kd, spec.ee_frame, q, t_base[:3, :3].T)
     trig = TrigForm(
-        q=q, c=c, s=s, M=M, tool=tool, rotation=rotation, gravity=gravity, velocity_jacobian=jac
-    )
+        q=q, c=c, s=s, M=M, tool=tool, rotation=rotation, gravity=gravity, velocity_jacobian=jac,
+        dynamics=dyn,
+    )  # fmt: skip
     return RigidBodyModel(
         q=q,
         M=trig.to_q(M),
