@@ -25,11 +25,23 @@ size_t phf_work_size(const phf_model *model) {
            model->sz_arg * sizeof(const double *) + model->sz_res * sizeof(double *);
 }
 
+/*
+ * 1 if every v[i] is finite. x - x is exactly 0 for a finite x and NaN for an infinity or a NaN
+ * (IEEE 754; no -ffinite-math-only, which would fold isfinite() away as well), so the sums below
+ * are 0 exactly when all are finite. Four partial sums keep the additions independent: about a
+ * third of the instructions of an isfinite() test per entry (phf_step checks q, qdot, f and J).
+ */
 static int all_finite(const double *v, int len) {
-    int ok = 1;
-    int i;
-    for (i = 0; i < len; ++i) ok &= isfinite(v[i]) ? 1 : 0;
-    return ok;
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+    int i = 0;
+    for (; i + 3 < len; i += 4) {
+        s0 += v[i] - v[i];
+        s1 += v[i + 1] - v[i + 1];
+        s2 += v[i + 2] - v[i + 2];
+        s3 += v[i + 3] - v[i + 3];
+    }
+    for (; i < len; ++i) s0 += v[i] - v[i];
+    return (s0 + s1) + (s2 + s3) == 0.0;
 }
 
 static double clamp(double v, double lo, double hi) { return v < lo ? lo : (v > hi ? hi : v); }
