@@ -21,14 +21,14 @@ kda needs dM[u] and grad_q <GM, M>; both are written out over these composites
 (WorldDynamics.directional and .gradient, checked against CasADi's forward and reverse mode of
 the same M in tests/test_inertia.py) rather than left to AD. The generated files' stamps, from
 adam's CRBA differentiated by CasADi, to this form differentiated by CasADi, to the
-written-out derivatives: UR5's kda 6808 -> 5851 -> 4988 SX instructions (k0 1573 -> 1373),
-jaco2's kda 15223 -> 10881 -> 8206 (k0 3997 -> 2836). Used for the kernels path only: the
+written-out derivatives: UR5's kda 6808 -> 5851 -> 4660 SX instructions (k0 1573 -> 1373),
+jaco2's kda 15223 -> 10881 -> 7605 (k0 3997 -> 2836). Used for the kernels path only: the
 closed form (n = 2) simplifies better from adam's CRBA (derive/model.py).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import casadi as cs
 import numpy as np
@@ -49,6 +49,7 @@ class WorldDynamics:
     forces: list[tuple[cs.SX, cs.SX]]
     parent: list[int]
     ancestors: list[set[int]]
+    _crosses: dict[tuple[int, int], tuple[cs.SX, cs.SX]] = field(default_factory=dict, repr=False)
 
     def _children(self, j: int) -> list[int]:
         return [k for k, p in enumerate(self.parent) if p == j]
@@ -57,43 +58,65 @@ class WorldDynamics:
         m, h, k = self.composites[j]
         return k @ w + cs.cross(h, v), m * v - cs.cross(h, w)
 
+    def _axis_cross(self, i: int, k: int) -> tuple[cs.SX, cs.SX]:
+        """S_i x S_k (motion cross product), built once for directional and gradient alike."""
+        key = (i, k)
+        if key not in self._crosses:
+            wi, vi = self.axes[i]
+            wk, vk = self.axes[k]
+            self._crosses[key] = (cs.cross(wi, wk), cs.cross(wi, vk) + cs.cross(vi, wk))
+        return self._crosses[key]
+
+    def _composite_rate(self, c: int) -> tuple[cs.SX, cs.SX]:
+        """The rate (h', K') of joint c's composite under its own twist S_c = (w, v) (per unit
+        q_c rate): h' = w x h + m v, K' = P + P' + 2 (h . v) 1 - v h' - h v' with P = [w]x K
+        (K' is symmetric: its upper triangle is built and mirrored)."""
+        m, h, k = self.composites[c]
+        w, v = self.axes[c]
+        pm = _skew(w) @ k
+        hv = 2 * cs.dot(h, v)
+        rate = cs.SX.zeros(3, 3)
+        for a in range(3):
+            for b in range(a, 3):
+                e = pm[a, b] + pm[b, a] - v[a] * h[b] - h[a] * v[b] + (hv if a == b else 0.0)
+                rate[a, b] = e
+                rate[b, a] = e
+        return cs.cross(w, h) + m * v, rate
+
     def directional(self, u: cs.SX) -> cs.SX:
-        """dM[u] = sum_k u_k dM/dq_k: for joint i above or equal to j, with V_j = sum of u_k S_k
-        over k above or equal to j and B_j = sum over the joints k below j of u_k dIc_k (the
-        rate of joint k's composite under the twist u_k S_k: 0 mass rate, h' = w x h + m v,
-        K' = [w]x K - K [w]x + 2 (h . v) 1 - v h' - h v'),
-        dM[u]_ij = (S_i x (V_j - V_i)) . F_j + S_i . (B_j S_j)."""
+        """dM[u] = sum_k u_k dM/dq_k: for joint i above or equal to j, with T_i(j) the sum of
+        u_k (S_i x S_k) over the joints k below i down to j (= S_i x (V_j - V_i), V the sums of
+        u_k S_k) and B_j the sum over the joints c below j of u_c times the rate of c's
+        composite under S_c (_composite_rate),
+        dM[u]_ij = T_i(j) . F_j + S_i . (B_j S_j)."""
         n = len(self.axes)
         z3 = cs.SX.zeros(3, 1)
-        vel: list[tuple[cs.SX, cs.SX]] = [(z3, z3)] * n
-        for j in _topological(self.parent):
-            w, v = self.axes[j]
-            pw, pv = vel[self.parent[j]] if self.parent[j] >= 0 else (z3, z3)
-            vel[j] = (pw + u[j] * w, pv + u[j] * v)
+        order = _topological(self.parent)
         b_h: list[cs.SX] = [z3] * n
         b_k: list[cs.SX] = [cs.SX.zeros(3, 3)] * n
-        for j in reversed(_topological(self.parent)):
+        for j in reversed(order):
             for c in self._children(j):
-                m, h, k = self.composites[c]
-                w, v = self.axes[c]
-                sw = _skew(w)
-                h_rate = cs.cross(w, h) + m * v
-                k_rate = sw @ k - k @ sw + 2 * cs.dot(h, v) * cs.SX.eye(3) - v @ h.T - h @ v.T
+                h_rate, k_rate = self._composite_rate(c)
                 b_h[j] = b_h[j] + b_h[c] + u[c] * h_rate
                 b_k[j] = b_k[j] + b_k[c] + u[c] * k_rate
         out = cs.SX.zeros(n, n)
-        for j in range(n):
-            w, v = self.axes[j]
-            bj = (b_k[j] @ w + cs.cross(b_h[j], v), -cs.cross(b_h[j], w))
-            fa, fl = self.forces[j]
-            for i in sorted(self.ancestors[j] | {j}):
-                wi, vi = self.axes[i]
-                out[i, j] = cs.dot(wi, bj[0]) + cs.dot(vi, bj[1])
-                if i != j:  # V_j - V_i = 0 on the diagonal
-                    rw, rv = vel[j][0] - vel[i][0], vel[j][1] - vel[i][1]
-                    cw, cv = cs.cross(wi, rw), cs.cross(wi, rv) + cs.cross(vi, rw)
-                    out[i, j] += cs.dot(cw, fa) + cs.dot(cv, fl)
-                out[j, i] = out[i, j]
+        for i in range(n):
+            rel: dict[int, tuple[cs.SX, cs.SX]] = {i: (z3, z3)}
+            for j in order:  # T_i(j) = T_i(parent j) + u_j (S_i x S_j), j below i
+                if i in self.ancestors[j]:
+                    cw, cv = self._axis_cross(i, j)
+                    pw, pv = rel[self.parent[j]]
+                    rel[j] = (pw + u[j] * cw, pv + u[j] * cv)
+            wi, vi = self.axes[i]
+            for j, (tw, tv) in rel.items():
+                w, v = self.axes[j]
+                bw = b_k[j] @ w + cs.cross(b_h[j], v)
+                bv = -cs.cross(b_h[j], w)
+                e = cs.dot(wi, bw) + cs.dot(vi, bv)
+                if j != i:
+                    e += cs.dot(tw, self.forces[j][0]) + cs.dot(tv, self.forces[j][1])
+                out[i, j] = e
+                out[j, i] = e
         return out
 
     def gradient(self, gm: cs.SX) -> cs.SX:
@@ -122,12 +145,10 @@ class WorldDynamics:
                     w, v = self.axes[p]
                     above[i, k] = (above[i, p][0] + gs[i, p] * w, above[i, p][1] + gs[i, p] * v)
         for k in range(n):
-            wk, vk = self.axes[k]
             total = cs.SX(0.0)
             for i in sorted(self.ancestors[k]):
-                wi, vi = self.axes[i]
                 ia, il = self._inertia_times(k, *above[i, k])
-                cw, cv = cs.cross(wi, wk), cs.cross(wi, vk) + cs.cross(vi, wk)
+                cw, cv = self._axis_cross(i, k)
                 total += cs.dot(cw, below[i, k][0] + ia) + cs.dot(cv, below[i, k][1] + il)
             grad.append(2 * total)
         return cs.vertcat(*grad)
