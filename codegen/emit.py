@@ -37,8 +37,8 @@ UNUSED_PRAGMA = '#pragma GCC diagnostic ignored "-Wunused-parameter"\n'
 #: picks one per process (``target_clones``, an ifunc: the same code on every call). UR5's kda
 #: kernel 2.80 -> 2.00 us, from the VEX encoding (under -std=c99 GCC fuses no multiply-adds
 #: into FMA; docs/design-general-n.md). Define PHF_NO_CLONES where ifuncs are not available
-#: (static musl, bare metal) to get the baseline build only. Only the kernels: clones of the
-#: runtime's law gained 2 to 4 % and some emit an instruction valgrind 3.19 cannot decode.
+#: (static musl, bare metal) to get the baseline build only. The kernels-path model's law
+#: wrappers are cloned the same way (codegen/kernels.py).
 CLONES_PROLOGUE = (
     "#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 12 && defined(__x86_64__) && \\\n"
     "    defined(__linux__) && !defined(PHF_NO_CLONES)\n"

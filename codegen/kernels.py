@@ -34,14 +34,25 @@ _INLINE_N = {"law": "law_i", "step_factor": "step_factor_i", "step_law": "law_fi
 def _wrapper(name: str, what: str, n: int) -> str:
     inline = _INLINE_N.get(what)
     call = f"phf_kernels_{inline}({n}, " if inline else f"phf_kernels_{what}("
+    clones = "PHF_CLONES " if inline else ""  # the dense algebra's wrappers: built twice
     return (
-        f"static int {name}_{what}(const double **arg, double **res, phf_int *iw, double *w,\n"
-        f"    int mem) {{\n"
+        f"{clones}static int {name}_{what}(const double **arg, double **res, phf_int *iw,\n"
+        f"    double *w,"
+        f" int mem) {{\n"
         f"    (void)mem;\n"
         f"    return {call}&{name}_kernels_desc, arg, res, iw, w);\n"
         "}\n\n"
     )
 
+
+#: The wrappers that instantiate the law's dense algebra (law, step_factor, step_law) carry
+#: PHF_CLONES (codegen/emit.py's CLONES_PROLOGUE): GCC builds them for x86-64-v3 and the
+#: baseline and the loader picks one per process, as for the kernels. UR5's phf_step 33290 ->
+#: 27020 instructions, 4.95 -> 4.56 us (`python benchmarks/bench_step.py --robots ur5
+#: --callgrind`, one run each). No FMA under -std=c99, so both builds compute the same bits.
+#: valgrind 3.19 cannot decode the register-to-register vmovq that GCC's AVX vectoriser made
+#: of `b1[i] -= b2[i] + (i < m ? sigma[i] : 0.0)` (phforce_kernels_law.h now has two loops);
+#: bench_step.py --callgrind runs the v3 builds under valgrind.
 
 #: unrolled inner loops in the compile-time-n instantiation of the law (GCC only)
 _UNROLL = (
@@ -72,6 +83,7 @@ def _model_c(
     return (
         stamp
         + _UNROLL
+        + base.CLONES_PROLOGUE
         + '#include "phforce.h"\n#include "phforce_kernels_law.h"\n'
         + f'#include "{name}_laws.h"\n\n'
         + f"static const double {name}_default_params[{n_params}] = {{{params}}};\n\n"

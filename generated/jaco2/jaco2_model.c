@@ -6,6 +6,12 @@
 #pragma GCC optimize("O3") /* the dense algebra of the law: vectorised (about -17 %) */
 #define PHF_LA_UNROLL _Pragma("GCC unroll 8")
 #endif
+#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ >= 12 && defined(__x86_64__) && \
+    defined(__linux__) && !defined(PHF_NO_CLONES)
+#define PHF_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define PHF_CLONES
+#endif
 #include "phforce.h"
 #include "phforce_kernels_law.h"
 #include "jaco2_laws.h"
@@ -27,38 +33,38 @@ static const phf_kernels jaco2_kernels_desc = {
     10000000000.0 /* cond_A_max */
 };
 
-static int jaco2_law(const double **arg, double **res, phf_int *iw, double *w,
-    int mem) {
+PHF_CLONES static int jaco2_law(const double **arg, double **res, phf_int *iw,
+    double *w, int mem) {
     (void)mem;
     return phf_kernels_law_i(6, &jaco2_kernels_desc, arg, res, iw, w);
 }
 
-static int jaco2_law_standard(const double **arg, double **res, phf_int *iw, double *w,
-    int mem) {
+static int jaco2_law_standard(const double **arg, double **res, phf_int *iw,
+    double *w, int mem) {
     (void)mem;
     return phf_kernels_law_standard(&jaco2_kernels_desc, arg, res, iw, w);
 }
 
-static int jaco2_terms(const double **arg, double **res, phf_int *iw, double *w,
-    int mem) {
+static int jaco2_terms(const double **arg, double **res, phf_int *iw,
+    double *w, int mem) {
     (void)mem;
     return phf_kernels_terms(&jaco2_kernels_desc, arg, res, iw, w);
 }
 
-static int jaco2_energy(const double **arg, double **res, phf_int *iw, double *w,
-    int mem) {
+static int jaco2_energy(const double **arg, double **res, phf_int *iw,
+    double *w, int mem) {
     (void)mem;
     return phf_kernels_energy(&jaco2_kernels_desc, arg, res, iw, w);
 }
 
-static int jaco2_step_factor(const double **arg, double **res, phf_int *iw, double *w,
-    int mem) {
+PHF_CLONES static int jaco2_step_factor(const double **arg, double **res, phf_int *iw,
+    double *w, int mem) {
     (void)mem;
     return phf_kernels_step_factor_i(6, &jaco2_kernels_desc, arg, res, iw, w);
 }
 
-static int jaco2_step_law(const double **arg, double **res, phf_int *iw, double *w,
-    int mem) {
+PHF_CLONES static int jaco2_step_law(const double **arg, double **res, phf_int *iw,
+    double *w, int mem) {
     (void)mem;
     return phf_kernels_law_finish_i(6, &jaco2_kernels_desc, arg, res, iw, w);
 }

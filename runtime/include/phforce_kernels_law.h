@@ -289,7 +289,10 @@ PHF_LA_INLINE int phf_kernels_law_finish_i(const int n, const phf_kernels *k, co
     for (i = 0; i < n; ++i) s->b3[i] = s->is[i] * (s->b3[i] + s->cwt[i]);
     phf_la_mv_n_i(n, s->V, s->b3, s->b2);
     phf_kernels_v_standard(n, m, f, params, s->x, s->b1);
-    for (i = 0; i < n; ++i) s->b1[i] -= s->b2[i] + (i < m ? sigma[i] : 0.0);
+    /* two loops, not one with (i < m ? sigma[i] : 0.0): vectorised for AVX, that form builds
+     * [sigma, 0] with a register-to-register vmovq, which valgrind 3.19 cannot decode */
+    for (i = 0; i < m; ++i) s->b1[i] -= s->b2[i] + sigma[i];
+    for (i = m; i < n; ++i) s->b1[i] -= s->b2[i];
     if (res[0] != NULL) { /* tau = J' (v_std + vext) + g */
         phf_la_mv_t_i(n, s->J, s->b1, res[0]);
         for (i = 0; i < n; ++i) res[0][i] += s->g[i];
