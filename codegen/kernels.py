@@ -37,8 +37,7 @@ def _wrapper(name: str, what: str, n: int) -> str:
     clones = "PHF_CLONES " if inline else ""  # the dense algebra's wrappers: built twice
     return (
         f"{clones}static int {name}_{what}(const double **arg, double **res, phf_int *iw,\n"
-        f"    double *w,"
-        f" int mem) {{\n"
+        f"    double *w, int mem) {{\n"
         f"    (void)mem;\n"
         f"    return {call}&{name}_kernels_desc, arg, res, iw, w);\n"
         "}\n\n"
