@@ -55,8 +55,7 @@ class WorldDynamics:
         return [k for k, p in enumerate(self.parent) if p == j]
 
     def _inertia_times(self, j: int, w: cs.SX, v: cs.SX) -> tuple[cs.SX, cs.SX]:
-        m, h, k = self.composites[j]
-        return k @ w + cs.cross(h, v), m * v - cs.cross(h, w)
+        return _momentum(*self.composites[j], w, v)
 
     def _axis_cross(self, i: int, k: int) -> tuple[cs.SX, cs.SX]:
         """S_i x S_k (motion cross product), built once for directional and gradient alike."""
@@ -73,7 +72,7 @@ class WorldDynamics:
         (K' is symmetric: its upper triangle is built and mirrored)."""
         m, h, k = self.composites[c]
         w, v = self.axes[c]
-        pm = _skew(w) @ k
+        pm = cs.skew(w) @ k
         hv = 2 * cs.dot(h, v)
         rate = cs.SX.zeros(3, 3)
         for a in range(3):
@@ -165,14 +164,19 @@ def _topological(parent: list[int]) -> list[int]:
     return order
 
 
+def _momentum(m: cs.SX, h: cs.SX, k: cs.SX, w: cs.SX, v: cs.SX) -> tuple[cs.SX, cs.SX]:
+    """Ic S for the inertia (m, h, K) and the twist S = (w, v): (K w + h x v, m v - h x w)."""
+    return k @ w + cs.cross(h, v), m * v - cs.cross(h, w)
+
+
 def _arr(x: object) -> object:
     return x.array if hasattr(x, "array") else x
 
 
-def _skew(v: cs.SX) -> cs.SX:
-    return cs.vertcat(
-        cs.horzcat(0, -v[2], v[1]), cs.horzcat(v[2], 0, -v[0]), cs.horzcat(-v[1], v[0], 0)
-    )
+def joint_axis(joint: object) -> cs.SX:
+    """An adam joint's axis (in its own frame) as a 3 x 1 SX."""
+    axis = _arr(joint.axis)  # type: ignore[attr-defined]
+    return cs.reshape(axis if isinstance(axis, cs.SX) else cs.SX(axis), 3, 1)
 
 
 def _link_inertial(link: object) -> tuple[float, np.ndarray, np.ndarray] | None:
@@ -215,9 +219,7 @@ def world_dynamics(kd: object, q: cs.SX, gravity: tuple[float, ...]) -> WorldDyn
             pose[joint.child] = h
             chain = above[parent]
             if joint.idx is not None:
-                axis = _arr(joint.axis)
-                axis = cs.reshape(axis if isinstance(axis, cs.SX) else cs.SX(axis), 3, 1)
-                z = h[:3, :3] @ axis
+                z = h[:3, :3] @ joint_axis(joint)
                 if joint.type == "prismatic":
                     axes[joint.idx] = (cs.SX.zeros(3, 1), z)
                 else:  # revolute, continuous
@@ -235,7 +237,7 @@ def world_dynamics(kd: object, q: cs.SX, gravity: tuple[float, ...]) -> WorldDyn
         m, com, rot_inertia = inertial
         rot, origin = pose[name][:3, :3], pose[name][:3, 3]
         c_w = origin + rot @ cs.DM(com)
-        sc = _skew(c_w)
+        sc = cs.skew(c_w)
         k = rot @ cs.DM(rot_inertia) @ rot.T - m * (sc @ sc)
         for j in above[name]:
             mass[j] += m
@@ -256,8 +258,7 @@ def world_dynamics(kd: object, q: cs.SX, gravity: tuple[float, ...]) -> WorldDyn
     g, forces = [], []
     for j in range(n):
         w, v = axes[j]
-        f_ang = second[j] @ w + cs.cross(first[j], v)
-        f_lin = mass[j] * v - cs.cross(first[j], w)
+        f_ang, f_lin = _momentum(mass[j], first[j], second[j], w, v)
         forces.append((f_ang, f_lin))
         for i in sorted(ancestors[j] | {j}):
             wi, vi = axes[i]

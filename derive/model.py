@@ -15,7 +15,7 @@ from functools import cached_property
 import casadi as cs
 import numpy as np
 
-from phforce.derive.inertia import WorldDynamics, world_dynamics
+from phforce.derive.inertia import WorldDynamics, joint_axis, world_dynamics
 from phforce.errors import ModelMismatchError, SpecError
 from phforce.spec import RobotSpec
 
@@ -183,9 +183,7 @@ def _velocity_jacobian(kd: object, ee_frame: str, q: cs.SX, r_task: cs.SX) -> cs
         h = h @ (hj.array if hasattr(hj, "array") else hj)
         if joint.idx is None:
             continue
-        axis = joint.axis.array if hasattr(joint.axis, "array") else joint.axis
-        axis = cs.reshape(cs.SX(axis) if not isinstance(axis, cs.SX) else axis, 3, 1)
-        joints.append((joint.idx, joint.type, h[:3, :3] @ axis, h[:3, 3]))
+        joints.append((joint.idx, joint.type, h[:3, :3] @ joint_axis(joint), h[:3, 3]))
     p = h[:3, 3]
     lin = [cs.SX.zeros(3, 1) for _ in range(n)]
     ang = [cs.SX.zeros(3, 1) for _ in range(n)]
