@@ -172,8 +172,8 @@ def derive_kernels(spec: RobotSpec, rb: RigidBodyModel | None = None) -> KernelD
     tr = rb.trig
     if tr is None:
         raise ValueError("derive_kernels needs the model's trig form (build_rigid_body_model)")
-    xt = task_coordinates(spec.task, tr.tool, tr.rotation)
-    Jt = task_jacobian(spec.task, tr.tool, tr.rotation, tr.velocity_jacobian)
+    xt = task_coordinates(spec.task, tr.tool, tr.rotation, tr.q, tr.points)
+    Jt = task_jacobian(spec.task, tr.tool, tr.rotation, tr.velocity_jacobian, tr.q, tr.points)
     x, J = tr.to_q(xt), tr.to_q(Jt)
     g = rb.gravity if rb.gravity is not None else cs.SX.zeros(n)
     check_task_jacobian(spec, rb.q, x, J)

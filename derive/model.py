@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import casadi as cs
@@ -65,6 +65,9 @@ class TrigForm:
     #: the composite-inertia form M and gravity come from (kernels path; None for the closed
     #: form), with M's derivatives along q written out (derive/inertia.py)
     dynamics: WorldDynamics | None = None
+    #: origin (3) and linear velocity Jacobian (3 x n) in the task frame of each link a
+    #: self-motion coordinate reads (the swivel angle's shoulder, elbow and wrist)
+    points: dict[str, tuple[cs.SX, cs.SX]] = field(default_factory=dict)
 
     @cached_property
     def _trig_of_q(self) -> tuple[cs.SX, cs.SX]:
@@ -124,9 +127,16 @@ def build_rigid_body_model(spec: RobotSpec) -> RigidBodyModel:
     rotation = t_base[:3, :3].T @ t_ee[:3, :3]
     gravity = g_full if spec.gravity_compensation else cs.SX.zeros(n)
     jac = _velocity_jacobian(kd, spec.ee_frame, q, t_base[:3, :3].T)
+    points = {}
+    for link in sorted({f for sm in spec.task.self_motion for f in sm.frames if f}):
+        t_link = kd.forward_kinematics(link, base, q)
+        points[link] = (
+            t_base[:3, :3].T @ (t_link[:3, 3] - t_base[:3, 3]),
+            _velocity_jacobian(kd, link, q, t_base[:3, :3].T)[:3, :],
+        )
     trig = TrigForm(
         q=q, c=c, s=s, M=M, tool=tool, rotation=rotation, gravity=gravity, velocity_jacobian=jac,
-        dynamics=dyn,
+        dynamics=dyn, points=points,
     )  # fmt: skip
     return RigidBodyModel(
         q=q,

@@ -1,14 +1,20 @@
 """Task coordinates x(q) = [r; s] (eq 2) as CasADi SX expressions of the tool pose.
 
 The natural coordinates of each task type (phforce.spec.TASK_COORDINATES) are computed, then
-reordered by ``task.order`` so that the m constrained coordinates r come first.
+reordered by ``task.order`` so that the m constrained coordinates r come first; a redundant arm's
+self-motion coordinates (phforce/self_motion.py) follow them.
 """
 
 from __future__ import annotations
 
 import casadi as cs
 
+from phforce.self_motion import SelfMotion
 from phforce.spec import PLANES, TaskSpec, rpy_matrix
+
+#: A self-motion coordinate's inputs: the joint vector q and, for each link it reads, the link
+#: origin (3) and its linear velocity Jacobian (3 x n) in the task frame (derive/model.py).
+Points = dict[str, tuple[cs.SX, cs.SX]]
 
 #: Below this |v|^2 (v: the skew part of R_ref' R, |v| = sin(angle)) the rotation vector uses the
 #: Taylor series of asin(|v|)/|v| in |v|^2: the exact formula is 0/0 at the reference orientation.
@@ -111,23 +117,83 @@ def natural_jacobian(
     return cs.substitute(chart, p, tool) @ lin
 
 
+def swivel_angle(sm: SelfMotion, shoulder: cs.SX, elbow: cs.SX, wrist: cs.SX) -> cs.SX:
+    """The elbow's swivel angle about the shoulder-wrist line (phforce/self_motion.py):
+    psi = atan2(|w| w . (a x d), |w|^2 a . d - (a . w)(d . w)), w = W - S, d = E - S."""
+    a = cs.DM(sm.reference)
+    w, d = wrist - shoulder, elbow - shoulder
+    ww = cs.dot(w, w)
+    num = cs.sqrt(ww) * cs.dot(w, cs.cross(a, d))
+    return cs.atan2(num, ww * cs.dot(a, d) - cs.dot(a, w) * cs.dot(d, w))
+
+
+def self_motion_coordinates(task: TaskSpec, q: cs.SX, points: Points) -> cs.SX:
+    """The self-motion coordinates of ``task`` (empty for a non-redundant arm)."""
+    rows = []
+    for sm in task.self_motion:
+        if sm.kind == "joint":
+            rows.append(q[sm.index])
+        else:
+            rows.append(swivel_angle(sm, *(points[f][0] for f in sm.frames)))
+    return cs.vertcat(*rows) if rows else cs.SX(0, 1)
+
+
+def self_motion_jacobian(task: TaskSpec, q: cs.SX, points: Points) -> cs.SX:
+    """d/dq of :func:`self_motion_coordinates`: the unit row of a joint angle; the swivel
+    chart's exact gradient in the three origins times their stacked linear Jacobians."""
+    n = q.shape[0]
+    rows = []
+    for sm in task.self_motion:
+        if sm.kind == "joint":
+            row = cs.SX.zeros(1, n)
+            row[sm.index] = 1.0
+            rows.append(row)
+            continue
+        p = cs.SX.sym("p", 9)
+        grad = cs.jacobian(swivel_angle(sm, p[0:3], p[3:6], p[6:9]), p)
+        at = cs.vertcat(*(points[f][0] for f in sm.frames))
+        lin = cs.vertcat(*(points[f][1] for f in sm.frames))
+        rows.append(cs.substitute(grad, p, at) @ lin)
+    return cs.vertcat(*rows) if rows else cs.SX(0, n)
+
+
 def task_jacobian(
-    task: TaskSpec, tool: cs.SX, rotation: cs.SX | None, velocity_jacobian: cs.SX
+    task: TaskSpec,
+    tool: cs.SX,
+    rotation: cs.SX | None,
+    velocity_jacobian: cs.SX,
+    q: cs.SX | None = None,
+    points: Points | None = None,
 ) -> cs.SX:
     """J = dx/dq of :func:`task_coordinates`, its rows in the same order."""
     jn = natural_jacobian(task, tool, rotation, velocity_jacobian)
-    if tuple(task.order) == tuple(range(task.dim)):
+    if tuple(task.order) != tuple(range(len(task.coordinates))):
+        jn = cs.vertcat(*[jn[i, :] for i in task.order])
+    if not task.self_motion:
         return jn
-    return cs.vertcat(*[jn[i, :] for i in task.order])
+    if q is None:
+        raise ValueError("self-motion coordinates need the joint vector")
+    return cs.vertcat(jn, self_motion_jacobian(task, q, points or {}))
 
 
-def task_coordinates(task: TaskSpec, tool: cs.SX, rotation: cs.SX | None = None) -> cs.SX:
-    """x = [r; s] for ``task``: the natural coordinates reordered by ``task.order``.
+def task_coordinates(
+    task: TaskSpec,
+    tool: cs.SX,
+    rotation: cs.SX | None = None,
+    q: cs.SX | None = None,
+    points: Points | None = None,
+) -> cs.SX:
+    """x = [r; s] for ``task``: the natural coordinates reordered by ``task.order``, then the
+    self-motion coordinates (which need ``q`` and the ``points`` they read).
 
     ``polar``: with d = tool - anchor in the task plane, r = |d| (constrained) and
     s = atan2(d_2, d_1) (free), the paper's choice for the planar elbow (section V).
     """
     xn = natural_coordinates(task, tool, rotation)
-    if tuple(task.order) == tuple(range(task.dim)):
+    if tuple(task.order) != tuple(range(len(task.coordinates))):
+        xn = cs.vertcat(*[xn[i] for i in task.order])
+    if not task.self_motion:
         return xn
-    return cs.vertcat(*[xn[i] for i in task.order])
+    if q is None:
+        raise ValueError("self-motion coordinates need the joint vector")
+    return cs.vertcat(xn, self_motion_coordinates(task, q, points or {}))

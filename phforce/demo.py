@@ -58,10 +58,10 @@ def force_error(spec: RobotSpec, sim: SimResult) -> np.ndarray:
 
 def _free_split(spec: RobotSpec) -> tuple[list[int], list[int]]:
     """Indices into s of the free angles and of the free lengths."""
-    from phforce.spec import ANGULAR_COORDINATES
+    from phforce.spec import is_angular
 
     free = spec.task.names[spec.m :]
-    angles = [i for i, c in enumerate(free) if c in ANGULAR_COORDINATES]
+    angles = [i for i, c in enumerate(free) if is_angular(c)]
     return angles, [i for i in range(len(free)) if i not in angles]
 
 

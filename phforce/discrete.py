@@ -45,11 +45,9 @@ from phforce.errors import PhforceError
 from phforce.plant import Plant, simulate
 from phforce.proofcheck import _CBatch
 from phforce.reference import Reference
-from phforce.spec import RobotSpec
+from phforce.spec import RobotSpec, is_angular
 
 LAWS = ("standard", "robust")
-#: Names of angular task coordinates (radians), as phforce.spec.ANGULAR_COORDINATES.
-ANGULAR = ("angle", "azimuth", "elevation", "rx", "ry", "rz")
 
 #: The criterion of :func:`decreasing`, in words (for reports).
 CRITERION = (
@@ -139,7 +137,7 @@ def initial_state(spec: RobotSpec, ref: Reference) -> np.ndarray:
     # free coordinates: 5 deg for an angle, 1 cm for a length (pose, cartesian tasks)
     names = getattr(spec.task, "names", ("distance",) + ("angle",) * (len(x0) - 1))
     for i in range(spec.m, len(x0)):
-        x0[i] += math.radians(5.0) if names[i] in ANGULAR else 0.01
+        x0[i] += math.radians(5.0) if is_angular(names[i]) else 0.01
     q_star = ref.inverse_task(np.concatenate([r_star, spec.s_star]), np.array(spec.q_seed))
     return ref.inverse_task(x0, q_star)
 

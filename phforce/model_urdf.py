@@ -15,6 +15,9 @@ joint. :func:`model_urdf` turns the spec's URDF into that model by a fixed trans
 * ``continuous`` joints become ``revolute`` with wide limits (+-:data:`CONTINUOUS_LIMIT` rad):
   Pinocchio models a continuous joint with two coordinates (cos, sin), phforce with one angle;
 * a movable joint's ``<axis>`` of non-unit length is normalised;
+* ``<dynamics>`` keeps only the URDF's ``damping`` and ``friction`` attributes (vendor
+  extensions such as Franka's ``D``, ``K``, ``mu_coulomb`` make urdfdom print a warning per
+  joint, and nothing reads them);
 * a ``<mujoco><compiler discardvisual="true" fusestatic="false" balanceinertia="false"/>``
   block replaces any existing one, so that MuJoCo keeps fixed links (base, tool) as bodies and
   does not alter inertias;
@@ -53,6 +56,15 @@ MULTI_DOF_TYPES = ("floating", "planar")
 #: Limits (rad) given to a continuous joint made revolute: wide enough never to bind.
 CONTINUOUS_LIMIT = 4.0 * math.pi
 _COMPILER = {"discardvisual": "true", "fusestatic": "false", "balanceinertia": "false"}
+#: The attributes of ``<dynamics>`` that the URDF format defines.
+DYNAMICS_ATTRIBUTES = ("damping", "friction")
+
+
+def _extra_dynamics(root: ET.Element) -> list[ET.Element]:
+    """The ``<dynamics>`` elements with attributes the URDF format does not define."""
+    return [
+        d for d in root.iter("dynamics") if any(k not in DYNAMICS_ATTRIBUTES for k in d.attrib)
+    ]
 
 
 @dataclass(frozen=True)
@@ -509,6 +521,8 @@ def needs_preparation(root: ET.Element, locked: dict[str, float]) -> bool:
         return True
     if any(_axis_to_normalise(j) is not None for j in root.findall("joint")):
         return True
+    if _extra_dynamics(root):
+        return True
     compiler = root.find("mujoco/compiler")
     return compiler is None or any(compiler.get(k) != v for k, v in _COMPILER.items())
 
@@ -519,6 +533,9 @@ def prepare_text(root: ET.Element, locked: dict[str, float], where: str) -> str:
     for parent in root.iter():
         for child in [c for c in parent if c.tag in DROPPED_ELEMENTS or c.tag == "mujoco"]:
             parent.remove(child)
+    for dyn in _extra_dynamics(root):
+        for key in [k for k in dyn.attrib if k not in DYNAMICS_ATTRIBUTES]:
+            del dyn.attrib[key]
     for joint in root.findall("joint"):
         name = joint.get("name")
         if name in locked:

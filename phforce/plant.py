@@ -155,6 +155,24 @@ def natural_task_coordinates(task: TaskSpec, pos: np.ndarray, rot: np.ndarray) -
     raise PhforceError(f"the plant has no task coordinates for task type '{task.kind}'")
 
 
+def self_motion_values(task: TaskSpec, q: np.ndarray, links: dict[str, np.ndarray]) -> np.ndarray:
+    """The self-motion coordinates (phforce/self_motion.py) of joint angles ``q`` and the link
+    origins ``links`` (task frame): a joint's angle, or the swivel angle, measured here as the
+    angle from the reference axis's component normal to the shoulder-wrist line to the
+    elbow's, about that line."""
+    out = np.empty(len(task.self_motion))
+    for i, sm in enumerate(task.self_motion):
+        if sm.kind == "joint":
+            out[i] = q[sm.index]
+            continue
+        s, e, w = (links[f] for f in sm.frames)
+        u = (w - s) / np.linalg.norm(w - s)
+        a = np.asarray(sm.reference)
+        a_n, d_n = a - (a @ u) * u, (e - s) - ((e - s) @ u) * u
+        out[i] = math.atan2(float(u @ np.cross(a_n, d_n)), float(a_n @ d_n))
+    return out
+
+
 def environment_kind(spec: RobotSpec) -> str:
     """How the plant realises the spec's environment: ``"chain"`` (a spatial tendon to the anchor,
     r = the distance) or ``"axis"`` (ideal springs along the constrained position axes).
@@ -277,6 +295,15 @@ class Plant:
         self._tool_mat = d_.site_xmat[self.tool_site]  # view (9,)
         self._tool_com = d_.xipos[self.tool_body]  # view
         self._xfrc_tool = d_.xfrc_applied[self.tool_body]  # view (6,)
+        self._links = {  # the bodies whose origins self-motion coordinates read
+            link: mujoco.mj_name2id(m_, mujoco.mjtObj.mjOBJ_BODY, link)
+            for sm in spec.task.self_motion
+            for link in sm.frames
+            if link
+        }
+        missing = [link for link, body in self._links.items() if body < 0]
+        if missing:
+            raise PhforceError(f"the MuJoCo model has no body for link(s) {', '.join(missing)}")
         self._plane = PLANES[spec.task.plane]
         self._axes = (
             [_AXES[c] for c in spec.task.names[: self.m]] if self.environment == "axis" else []
@@ -566,8 +593,16 @@ class Plant:
     def task_coordinates(self) -> np.ndarray:
         """x = [r; s] from the MuJoCo sites (:func:`natural_task_coordinates`, reordered)."""
         pos, rot = self.tool_pose()
-        natural = natural_task_coordinates(self.spec.task, pos, rot)
-        return natural[list(self.spec.task.order)]
+        task = self.spec.task
+        x = natural_task_coordinates(task, pos, rot)[list(task.order)]
+        if not task.self_motion:
+            return x
+        rot_f = self._frame_rot
+        links = {
+            link: rot_f.T @ (self.data.xpos[body] - self._frame_pos)
+            for link, body in self._links.items()
+        }
+        return np.concatenate([x, self_motion_values(task, self.data.qpos, links)])
 
     def potential_energy(self) -> float:
         """The environment's energy sum_i V(r_i - L0), V(d) = 1/2 k d^2 + 1/3 k2 d^3 + 1/4 k3 d^4

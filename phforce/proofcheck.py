@@ -700,7 +700,15 @@ def _task_batch(
     else:
         x, J, dJ = _polar_batch(ref, raw)
     order = list(getattr(ref, "order", range(x.shape[1])))
-    return x[:, order], J[:, order], dJ[:, order]
+    x, J, dJ = x[:, order], J[:, order], dJ[:, order]
+    if not getattr(ref.spec.task, "self_motion", ()):
+        return x, J, dJ
+    rows = [ref.self_motion(qi) for qi in q]  # redundant arms: the self-motion rows per sample
+    return (
+        np.concatenate([x, np.array([r[0] for r in rows])], axis=1),
+        np.concatenate([J, np.array([r[1] for r in rows])], axis=1),
+        np.concatenate([dJ, np.array([r[2] for r in rows])], axis=1),
+    )
 
 
 def _polar_batch(

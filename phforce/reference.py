@@ -13,7 +13,11 @@ Task coordinates (any n; x reordered so that the constrained r come first):
 * ``pose``: position plus the rotation vector phi = log(R_ref' R), with its derivative
   phi' = Jl^-1(phi) omega (the inverse left Jacobian of SO(3)) and the exact derivative of
   Jl^-1, each with its own series branch near phi = 0 (the CasADi path uses a different
-  formula: asin(|v|)/|v| v of the skew part v of R_ref' R).
+  formula: asin(|v|)/|v| v of the skew part v of R_ref' R);
+* self-motion coordinates (phforce/self_motion.py) after them: a joint angle (unit row), and
+  the swivel angle from the normalised shoulder-wrist axis u = w/|w| and the projections
+  a - (a.u) u, d - (d.u) u (the CasADi path uses an unnormalised, division-free form), with
+  jets over the three link origins composed with their Pinocchio Jacobians and Hessians.
 """
 
 from __future__ import annotations
@@ -67,6 +71,10 @@ class Jet:
     def _unary(self, f: float, d1: float, d2: float) -> Jet:
         return Jet(f, d1 * self.g, d1 * self.h + d2 * np.outer(self.g, self.g))
 
+    def inv(self) -> Jet:
+        """1 / self."""
+        return self._unary(1.0 / self.v, -1.0 / self.v**2, 2.0 / self.v**3)
+
     def sqrt(self) -> Jet:
         """sqrt(self)."""
         r = np.sqrt(self.v)
@@ -87,6 +95,31 @@ class Jet:
             + fxy * (xy + xy.T)
         )
         return Jet(np.arctan2(y.v, x.v), fy * y.g + fx * x.g, h)
+
+
+def _dot(a: list[Jet], b: list[Jet]) -> Jet:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _cross(a: list[Jet], b: list[Jet]) -> list[Jet]:
+    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+
+
+def swivel_jet(points: np.ndarray, reference: np.ndarray) -> Jet:
+    """The swivel angle of the link origins ``points`` = [S; E; W] (9), with its exact gradient
+    and Hessian in them: with u = (W - S)/|W - S|, the angle from a - (a.u) u to
+    d - (d.u) u (d = E - S, a the unit reference axis) about u."""
+    p = Jet.inputs(np.asarray(points, dtype=float))
+    s, e, w = p[0:3], p[3:6], p[6:9]
+    axis = [wi - si for wi, si in zip(w, s, strict=True)]
+    inv_len = _dot(axis, axis).sqrt().inv()
+    u = [c * inv_len for c in axis]
+    d = [ei - si for ei, si in zip(e, s, strict=True)]
+    a = [Jet(float(v), np.zeros(9), np.zeros((9, 9))) for v in reference]
+    au, du = _dot(a, u), _dot(d, u)
+    a_perp = [ai - au * ui for ai, ui in zip(a, u, strict=True)]
+    d_perp = [di - du * ui for di, ui in zip(d, u, strict=True)]
+    return Jet.atan2(_dot(u, _cross(a_perp, d_perp)), _dot(a_perp, d_perp))
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -192,6 +225,12 @@ class Reference:
         self.axes = (
             ["xyz".index(a) for a in spec.task.coordinates] if spec.task.kind == "cartesian" else []
         )
+        self.links = {
+            link: self.model.getFrameId(link, pin.FrameType.BODY)
+            for sm in spec.task.self_motion
+            for link in sm.frames
+            if link
+        }
 
     # --- kinematics -------------------------------------------------------------------------
     def _full(self, v: np.ndarray) -> np.ndarray:
@@ -243,7 +282,50 @@ class Reference:
         else:
             x, J, dJ = self._position_map(q)
         o = self.order
-        return x[o], J[o], dJ[o]
+        x, J, dJ = x[o], J[o], dJ[o]
+        if not self.spec.task.self_motion:
+            return x, J, dJ
+        xs, js, djs = self.self_motion(q)
+        return np.concatenate([x, xs]), np.vstack([J, js]), np.concatenate([dJ, djs])
+
+    def link_kinematics(self, q: np.ndarray) -> dict[str, tuple[np.ndarray, ...]]:
+        """Origin (3), linear Jacobian (3 x n) and its derivatives (3 x n x n, d/dq_j in
+        [:, :, j]) in the task frame of each link a self-motion coordinate reads."""
+        model, data, n = self.model, self.data, self.n
+        qf = self._full(q)
+        pin.computeJointJacobians(model, data, qf)
+        pin.updateFramePlacements(model, data)
+        frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        rb, pb = data.oMf[self.frame].rotation, data.oMf[self.frame].translation
+        out = {}
+        for link, fid in self.links.items():
+            jac = pin.getFrameJacobian(model, data, fid, frame)[:3, self.idx]
+            out[link] = (rb.T @ (data.oMf[fid].translation - pb), rb.T @ jac, np.zeros((3, n, n)))
+        for j in range(n):
+            pin.computeJointJacobiansTimeVariation(model, data, qf, self._full(np.eye(n)[j]))
+            for link, fid in self.links.items():
+                djdt = pin.getFrameJacobianTimeVariation(model, data, fid, frame)
+                out[link][2][:, :, j] = rb.T @ djdt[:3, self.idx]
+        return out
+
+    def self_motion(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The self-motion coordinates (phforce/self_motion.py), their J rows and dJ/dq_j."""
+        entries = self.spec.task.self_motion
+        n, k = self.n, len(entries)
+        x, J, dJ = np.zeros(k), np.zeros((k, n)), np.zeros((k, n, n))
+        links = self.link_kinematics(q) if self.links else {}
+        for row, sm in enumerate(entries):
+            if sm.kind == "joint":
+                x[row], J[row, sm.index] = q[sm.index], 1.0
+                continue
+            p = np.concatenate([links[f][0] for f in sm.frames])
+            lin = np.vstack([links[f][1] for f in sm.frames])  # 9 x n
+            hess = np.concatenate([links[f][2] for f in sm.frames])  # 9 x n x n
+            psi = swivel_jet(p, np.array(sm.reference))
+            x[row], J[row] = psi.v, psi.g @ lin
+            for j in range(n):
+                dJ[row, :, j] = (psi.h @ lin[:, j]) @ lin + psi.g @ hess[:, :, j]
+        return x, J, dJ
 
     def _position_map(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """x = h(e) (cartesian axes, spherical about the anchor) via jets of h."""

@@ -15,12 +15,14 @@ import hashlib
 import json
 import math
 import tomllib
+import xml.etree.ElementTree as ET
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from phforce import model_urdf
+from phforce import model_urdf, self_motion
 from phforce.errors import SpecError, cut
+from phforce.self_motion import SelfMotion
 
 ROBOTS_DIR = Path(__file__).resolve().parent / "robots"
 TASK_TYPES = ("polar", "spherical", "cartesian", "pose")
@@ -34,6 +36,13 @@ TASK_COORDINATES = {
 }
 #: Coordinates measured in radians (``targets.s_deg`` is allowed only when every s is one).
 ANGULAR_COORDINATES = ("angle", "azimuth", "elevation", "rx", "ry", "rz")
+
+
+def is_angular(name: str) -> bool:
+    """Whether the coordinate ``name`` is an angle (rad): a task type's angular coordinate or a
+    self-motion coordinate (phforce/self_motion.py)."""
+    return name in ANGULAR_COORDINATES or self_motion.is_self_motion(name)
+
 #: Choices of ``[derive] law``: ``closed_form`` (n = 2: the whole law is CasADi SX with the
 #: closed-form 2x2 square root), ``kernels`` (any n: CasADi kernels for x, J, M, g and their
 #: derivatives; the matrix functions run in the C runtime) and ``auto`` (closed_form for n = 2).
@@ -60,6 +69,8 @@ _SCHEMA: dict[str, Any] = {
         "axes": list,
         "reference_rpy": list,
         "reference_rpy_deg": list,
+        "self_motion": list,
+        "swivel": {"shoulder": str, "elbow": str, "wrist": str, "reference": list},
     },
     "dynamics": {"damping": list, "gravity": list, "gravity_compensation": bool},
     "derive": {"law": str, "jacobi_sweeps": int},
@@ -125,6 +136,8 @@ class TaskSpec:
 
     ``coordinates`` are the natural coordinate names, ``order`` the natural index of each entry
     of x: x[i] = natural[order[i]], the m constrained ones (``constrained``) first.
+    ``self_motion`` (redundant arms, phforce/self_motion.py) are free coordinates appended after
+    the task's own: x = [r; s_task; s_self].
     """
 
     kind: str
@@ -135,16 +148,19 @@ class TaskSpec:
     coordinates: tuple[str, ...] = ("distance", "angle")
     order: tuple[int, ...] = (0, 1)
     reference_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    self_motion: tuple[SelfMotion, ...] = ()
 
     @property
     def dim(self) -> int:
-        """Dimension of x."""
-        return len(self.coordinates)
+        """Dimension of x: the task type's coordinates plus the self-motion ones."""
+        return len(self.coordinates) + len(self.self_motion)
 
     @property
     def names(self) -> tuple[str, ...]:
         """Names of the entries of x = [r; s], in order."""
-        return tuple(self.coordinates[i] for i in self.order)
+        return tuple(self.coordinates[i] for i in self.order) + tuple(
+            sm.name for sm in self.self_motion
+        )
 
     @property
     def constrained(self) -> tuple[str, ...]:
@@ -610,8 +626,12 @@ def rpy_matrix(rpy: tuple[float, ...]) -> tuple[tuple[float, ...], ...]:
     )
 
 
-def _task(t: dict[str, Any], n: int, where: str) -> TaskSpec:
-    """The [task] table: type, coordinates, which of them are constrained (r first), frame."""
+def _task(
+    t: dict[str, Any], joints: tuple[str, ...], root: ET.Element, where: str
+) -> TaskSpec:
+    """The [task] table: type, coordinates, which of them are constrained (r first), frame, and
+    the self-motion coordinates that complete a redundant arm's task."""
+    n = len(joints)
     if "type" not in t:
         raise SpecError("task.type", "missing", where)
     kind = t["type"]
@@ -690,7 +710,10 @@ def _task(t: dict[str, Any], n: int, where: str) -> TaskSpec:
         i for i, c in enumerate(natural) if c not in names
     )
     frame = t.get("frame")
+    joint_types = {j.name: j.type for j in model_urdf.joints(root)}
+    extra = self_motion.parse(t, joints, joint_types, model_urdf.links(root), where)
     return TaskSpec(
+        self_motion=extra,
         kind=kind,
         m=m,
         anchor=anchor,  # type: ignore[arg-type]
@@ -712,7 +735,7 @@ def _ks_groups(value: Any, task: TaskSpec, where: str) -> tuple[float, tuple[flo
     first free coordinate's stiffness, weights each free coordinate's over ks (empty = all 1)."""
     if not isinstance(value, dict):
         return float(value), ()
-    kinds = ["rotation" if c in ANGULAR_COORDINATES else "position" for c in task.free]
+    kinds = ["rotation" if is_angular(c) else "position" for c in task.free]
     for key, v in value.items():
         if key not in KS_GROUPS:
             raise SpecError(f"gains.ks.{key}", f"unknown group (known: {', '.join(KS_GROUPS)})",
@@ -806,12 +829,24 @@ def load_spec(spec: str | Path) -> RobotSpec:
     urdf = model_urdf.model_urdf(source_urdf, tuple(joints), dict(locked), where)
     _check_frames(urdf, raw, where)
 
-    task = _task(raw["task"], n, where)
+    task = _task(raw["task"], tuple(joints), model_urdf.read(urdf, where), where)
     if n != task.dim:
-        what = "redundant arm" if n > task.dim else "too few joints"
+        own, extra = len(task.coordinates), len(task.self_motion)
+        if n > task.dim:
+            more = n - task.dim
+            hint = "swivel" if n == 7 and own == 6 else f"joint:{joints[0]}"
+            raise SpecError(
+                "joints",
+                f"{n} joints for {task.dim} task coordinates (redundant arm); phforce needs a "
+                f"square J: complete the task with {more} self-motion coordinate"
+                f"{'s' if more > 1 else ''} in [task] self_motion (e.g. [\"{hint}\"], see the "
+                "README's redundant arms section)",
+                where,
+            )
+        what = f" ({extra} of them self-motion: too many)" if extra else " (too few joints)"
         raise SpecError(
             "joints",
-            f"{n} joints for {task.dim} task coordinates ({what}); phforce needs a square J",
+            f"{n} joints for {task.dim} task coordinates{what}; phforce needs a square J",
             where,
         )
 
@@ -842,7 +877,7 @@ def load_spec(spec: str | Path) -> RobotSpec:
     if ("s" in tg) == ("s_deg" in tg):
         raise SpecError("targets.s", "give exactly one of s (SI units) or s_deg (degrees)", where)
     if "s_deg" in tg:
-        linear = [c for c in task.free if c not in ANGULAR_COORDINATES]
+        linear = [c for c in task.free if not is_angular(c)]
         if linear:
             raise SpecError(
                 "targets.s_deg",

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from phforce.errors import PhforceError
-from phforce.spec import ANGULAR_COORDINATES, Gains, RobotSpec
+from phforce.spec import Gains, RobotSpec, is_angular
 
 #: Stop when both laws are stable up to this multiple of the servo period.
 MARGIN_TARGET = 2.0
@@ -185,7 +185,7 @@ def tune(
     def trial(gains: Gains, move: str) -> Trial:
         return record(evaluate(with_gains(spec, gains, period), lib, move, period, horizon_s))
 
-    rotation = tuple(c in ANGULAR_COORDINATES for c in spec.task.free)
+    rotation = tuple(is_angular(c) for c in spec.task.free)
     best = trial(spec.gains, "spec's gains")
     for _ in range(max_steps):
         if best.margin >= MARGIN_TARGET:
@@ -252,7 +252,7 @@ def _set_key(text: str, table: str, key: str, value: float | str) -> str:
 
 def ks_short(g: Gains, free: tuple[str, ...]) -> str:
     """``ks`` for a table cell: the number, or ``position/rotation`` springs."""
-    springs = dict(zip(("rotation" if c in ANGULAR_COORDINATES else "position" for c in free),
+    springs = dict(zip(("rotation" if is_angular(c) else "position" for c in free),
                        g.ks_free(len(free)), strict=True))  # fmt: skip
     if len(set(springs.values())) <= 1:
         return f"{g.ks:.4g}"
@@ -265,7 +265,7 @@ def ks_literal(g: Gains, free: tuple[str, ...]) -> str:
     springs = g.ks_free(len(free))
     groups: dict[str, float] = {}
     for c, k in zip(free, springs, strict=True):
-        groups.setdefault("rotation" if c in ANGULAR_COORDINATES else "position", k)
+        groups.setdefault("rotation" if is_angular(c) else "position", k)
     if len(set(springs)) <= 1:
         return repr(float(g.ks))
     return "{ " + ", ".join(f"{k} = {float(f'{v:.6g}')!r}" for k, v in groups.items()) + " }"

@@ -1,4 +1,4 @@
-"""Vendor the 6-DOF arms' URDFs from example-robot-data into ``phforce/robots/<name>/``.
+"""Vendor the shipped arms' URDFs from example-robot-data into ``phforce/robots/<name>/``.
 
 The shipped specs reference a URDF next to them (``urdf = "ur5.urdf"``), so nothing is looked up
 or downloaded at run time and the spec digest covers the exact model. The vendored files are
@@ -13,6 +13,8 @@ derived from the upstream ones by a fixed, reproducible transformation, :func:`v
 * optionally, ``continuous`` joints become ``revolute`` with the upstream limits (Pinocchio
   models a continuous joint with nq = 2, cos/sin, while phforce's joint vector is one angle per
   joint; the limits are +-2 pi upstream already, so the reachable set is unchanged);
+* optionally, a massless tool link on a fixed joint at a link's origin (where the upstream
+  flange link carries a hand rigidly attached below it, the force sensor sits between them);
 * every kinematic and inertial number is copied verbatim (element order and attribute values
   are kept; only whitespace and comments change).
 
@@ -50,6 +52,8 @@ class VendoredRobot:
     origin: str  # the upstream project of the description
     license: str
     continuous_to_revolute: bool = False
+    #: (parent link, new link): a massless tool link fixed at the parent link's origin
+    tool_link: tuple[str, str] | None = None
 
 
 ROBOTS = (
@@ -65,6 +69,13 @@ ROBOTS = (
         origin="Kinovarobotics/kinova-ros, melodic-devel, kinova_description (j2s6s200)",
         license="BSD (kinova_description); example-robot-data BSD-3-Clause",
         continuous_to_revolute=True,
+    ),
+    VendoredRobot(
+        name="panda",
+        upstream="panda_description/urdf/panda.urdf",
+        origin="frankaemika/franka_ros, noetic-devel, franka_description",
+        license="Apache-2.0 (franka_description); example-robot-data BSD-3-Clause",
+        tool_link=("panda_link8", "panda_tool"),
     ),
 )
 
@@ -92,6 +103,18 @@ def vendor_text(source: str, robot: VendoredRobot) -> str:
                     )
                 joint.set("type", "revolute")
                 changed.append(str(joint.get("name")))
+    if robot.tool_link is not None:
+        parent, name = robot.tool_link
+        if parent not in [link.get("name") for link in root.iter("link")]:
+            raise PhforceError(f"{robot.upstream}: no link '{parent}' for the tool link")
+        ET.SubElement(root, "link", {"name": name})
+        joint = ET.SubElement(root, "joint", {"name": f"{name}_joint", "type": "fixed"})
+        ET.SubElement(joint, "origin", {"xyz": "0 0 0", "rpy": "0 0 0"})
+        ET.SubElement(joint, "parent", {"link": parent})
+        ET.SubElement(joint, "child", {"link": name})
+        changed_tool = f"a massless tool link '{name}' added at the origin of '{parent}';"
+    else:
+        changed_tool = ""
     mj = ET.Element("mujoco")
     ET.SubElement(
         mj,
@@ -108,6 +131,8 @@ def vendor_text(source: str, robot: VendoredRobot) -> str:
         "changes: visual, collision, material, gazebo and transmission elements removed; MuJoCo",
         "compiler block added (fusestatic=false, balanceinertia=false);",
     ]
+    if changed_tool:
+        lines.append(changed_tool)
     if changed:
         lines.append(
             "continuous joints made revolute with their upstream limits: " + ", ".join(changed)
