@@ -45,6 +45,8 @@ class RunMetrics:
     max_force_error_after_push_N: float
     #: |s - s*| of the free lengths (cartesian/pose tasks), mm; 0 when every s is an angle
     position_error_final_mm: float = 0.0
+    #: |s - s*| of the self-motion coordinates (redundant arms), deg; 0 when there are none
+    self_motion_error_final_deg: float = 0.0
 
     def as_dict(self) -> dict[str, float | None]:
         """JSON-ready form."""
@@ -57,21 +59,40 @@ def force_error(spec: RobotSpec, sim: SimResult) -> np.ndarray:
 
 
 def _free_split(spec: RobotSpec) -> tuple[list[int], list[int]]:
-    """Indices into s of the free angles and of the free lengths."""
+    """Indices into s of the task's free angles and of its free lengths (the self-motion
+    coordinates are neither: :func:`_self_motion_indices`)."""
+    from phforce.self_motion import is_self_motion
     from phforce.spec import is_angular
 
     free = spec.task.names[spec.m :]
-    angles = [i for i, c in enumerate(free) if is_angular(c)]
-    return angles, [i for i in range(len(free)) if i not in angles]
+    own = [i for i, c in enumerate(free) if not is_self_motion(c)]
+    angles = [i for i in own if is_angular(free[i])]
+    return angles, [i for i in own if i not in angles]
+
+
+def _self_motion_indices(spec: RobotSpec) -> list[int]:
+    """Indices into s of the self-motion coordinates (the last ones)."""
+    k = len(spec.task.self_motion)
+    free = len(spec.task.names) - spec.m
+    return list(range(free - k, free))
+
+
+def _angle_norm_deg(spec: RobotSpec, sim: SimResult, idx: list[int]) -> np.ndarray:
+    ds = sim.x[:, spec.m :][:, idx] - np.array(spec.s_star)[idx]
+    ds = (ds + math.pi) % (2 * math.pi) - math.pi
+    return np.degrees(np.linalg.norm(ds, axis=1))
 
 
 def angle_error_deg(spec: RobotSpec, sim: SimResult) -> np.ndarray:
-    """|s - s*| over the free angles in degrees, wrapped to (-180, 180] (pose: the rotation vector
-    error, i.e. the angle between R and R_ref when s* = 0); zeros when no free coordinate is one."""
-    angles, _ = _free_split(spec)
-    ds = sim.x[:, spec.m :][:, angles] - np.array(spec.s_star)[angles]
-    ds = (ds + math.pi) % (2 * math.pi) - math.pi
-    return np.degrees(np.linalg.norm(ds, axis=1))
+    """|s - s*| over the task's free angles in degrees, wrapped to (-180, 180] (pose: the
+    rotation vector error, i.e. the angle between R and R_ref when s* = 0); zeros when no free
+    coordinate is one. Self-motion coordinates: :func:`self_motion_error_deg`."""
+    return _angle_norm_deg(spec, sim, _free_split(spec)[0])
+
+
+def self_motion_error_deg(spec: RobotSpec, sim: SimResult) -> np.ndarray:
+    """|s - s*| over the self-motion coordinates in degrees (wrapped); zeros when none."""
+    return _angle_norm_deg(spec, sim, _self_motion_indices(spec))
 
 
 def position_error_mm(spec: RobotSpec, sim: SimResult) -> np.ndarray:
@@ -105,6 +126,7 @@ def run_metrics(spec: RobotSpec, sim: SimResult, band: float = 0.01) -> RunMetri
         recovery_time_s=recovery,
         max_force_error_after_push_N=float(err[after].max()) if after.any() else 0.0,
         position_error_final_mm=float(position_error_mm(spec, sim)[last].mean()),
+        self_motion_error_final_deg=float(self_motion_error_deg(spec, sim)[last].mean()),
     )
 
 
@@ -169,6 +191,9 @@ def plot_force_error(spec: RobotSpec, runs: dict[str, SimResult], path: Path) ->
             axes[2].plot(
                 sim.t, position_error_mm(spec, sim), lw=1.0, ls="--", label=f"{mode}, position (mm)"
             )
+        if spec.task.self_motion:
+            axes[2].plot(sim.t, self_motion_error_deg(spec, sim), lw=1.0, ls=":",
+                         label=f"{mode}, self-motion (deg)")  # fmt: skip
     axes[2].set_ylabel("|s - s*| (deg, mm)" if lengths else "|s - s*| (deg)")
     axes[2].set_xlabel("time (s)")
     axes[2].legend(loc="upper right", fontsize=8)
@@ -310,6 +335,8 @@ def run_demo(
 
     if _free_split(spec)[1]:
         goals["robust |s - s*| <= 1 mm (free positions)"] = rob.position_error_final_mm <= 1.0
+    if spec.task.self_motion:
+        goals["robust |s - s*| <= 1 deg (self-motion)"] = rob.self_motion_error_final_deg <= 1.0
     skipped: dict[str, str] = {}
     if generated.applies:
         goals[GENERATED_GOAL] = generated.matches is True
@@ -337,6 +364,12 @@ def run_demo(
             "final position error (mean, last 1 s)",
             f"{std.position_error_final_mm:.4g} mm",
             f"{rob.position_error_final_mm:.4g} mm",
+        )
+    if spec.task.self_motion:
+        table.add_row(
+            "final self-motion error (mean, last 1 s)",
+            f"{std.self_motion_error_final_deg:.4g} deg",
+            f"{rob.self_motion_error_final_deg:.4g} deg",
         )
     table.add_row("recovery after push (to 1 % of f*)", srec, rec)
     table.add_row(

@@ -7,8 +7,8 @@ A user's URDF is usually written for ROS and Gazebo: it references meshes, carri
 joint. :func:`model_urdf` turns the spec's URDF into that model by a fixed transformation
 (:func:`prepare_text`):
 
-* ``<visual>``, ``<collision>``, ``<material>``, ``<gazebo>`` and ``<transmission>`` elements are
-  removed (so MuJoCo never looks for a mesh file);
+* ``<visual>``, ``<collision>``, ``<material>``, ``<gazebo>``, ``<transmission>`` and
+  ``<ros2_control>`` elements are removed (so MuJoCo never looks for a mesh file);
 * every joint of the spec's ``locked`` table becomes ``fixed``, its value folded into the joint's
   origin (a revolute joint's origin rotated about its axis by the value, a prismatic one's moved
   along it), so every consumer sees the same rigid body at the same place;
@@ -48,7 +48,9 @@ from pathlib import Path
 from phforce.errors import SpecError, cut
 
 #: Elements removed from the model (nothing phforce computes depends on them).
-DROPPED_ELEMENTS = ("visual", "collision", "material", "gazebo", "transmission")
+DROPPED_ELEMENTS = (
+    "visual", "collision", "material", "gazebo", "transmission", "ros2_control"
+)  # fmt: skip
 #: Joint types with one coordinate that a spec can use or lock.
 ONE_DOF_TYPES = ("revolute", "continuous", "prismatic")
 #: Joint types phforce cannot use or lock (several coordinates).

@@ -16,10 +16,15 @@ Choices (each printed, with the reason):
 * joints: the movable joints on the path from ``base`` (default: the URDF's root link) to
   ``ee``; every other movable joint is locked (at 0, clamped into its limits, or the ``lock``
   value);
-* task: ``pose`` for 6 joints, ``cartesian`` (x, y, z) for 3, ``polar`` in the xy plane for 2
-  (``spherical`` on request); the constrained coordinate is z (or another position axis), pulled
-  by a spring along it, or the ``distance`` to an anchor 0.22 m from the seed's tool position,
-  pulled by an elastic chain;
+* task: ``pose`` for 6 joints or more, ``cartesian`` (x, y, z) for 3, ``polar`` in the xy
+  plane for 2 (``spherical`` on request); the constrained coordinate is z (or another position
+  axis), pulled by a spring along it, or the ``distance`` to an anchor 0.22 m from the seed's
+  tool position, pulled by an elastic chain;
+* self-motion coordinates (a redundant arm: more joints than task coordinates): among the
+  candidates (every joint's angle; for 7 joints and a pose task the elbow's swivel angle, with
+  the 2nd, 4th and 6th joints' child links as shoulder, elbow and wrist), greedily the one that
+  keeps the largest cond(J) of the completed Jacobian lowest over the workspace box, then the
+  next; the comparison is printed;
 * seed configuration: the lowest cond(J) of :data:`SEED_SAMPLES` random configurations inside
   the joint limits (cond of the geometric Jacobian rows of the task; the pose task's reference
   orientation is the seed's, so the rotation-vector chart is centred there);
@@ -110,6 +115,7 @@ class _Kinematics:
         import pinocchio as pin
 
         self.pin = pin
+        self.text = text
         self.model = pin.buildModelFromXML(text)
         self.data = self.model.createData()
         if self.model.nv != len(joints):
@@ -121,6 +127,8 @@ class _Kinematics:
         self.ee = self.model.getFrameId(ee, pin.FrameType.BODY)
         self.base = self.model.getFrameId(base, pin.FrameType.BODY)
         self.task = task
+        #: the chosen self-motion coordinates (:meth:`self_motion` entries), rows after the task's
+        self.extra: list[tuple[str, ...]] = []
 
     def _q(self, q: np.ndarray) -> np.ndarray:
         qf = self.pin.neutral(self.model)
@@ -141,11 +149,41 @@ class _Kinematics:
         jg = np.vstack([rb.T @ jac[:3], rb.T @ jac[3:]])
         return pos, rot, jg
 
+    def links(self, q: np.ndarray, names: tuple[str, ...]) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Origin and linear Jacobian (base frame, spec joints) of each link in ``names``."""
+        pin, model, data = self.pin, self.model, self.data
+        pin.computeJointJacobians(model, data, self._q(q))
+        pin.updateFramePlacements(model, data)
+        rb, pb = data.oMf[self.base].rotation, data.oMf[self.base].translation
+        out = []
+        for name in names:
+            fid = model.getFrameId(name, pin.FrameType.BODY)
+            jac = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+            out.append((rb.T @ (data.oMf[fid].translation - pb), rb.T @ jac[:3, self.iv]))
+        return out
+
+    def self_motion(self, q: np.ndarray, entry: tuple[str, ...]) -> tuple[float, np.ndarray]:
+        """Value and J row of a self-motion candidate: ``("joint", index)`` or
+        ``("swivel", shoulder, elbow, wrist, reference axis as "x y z")``."""
+        from phforce.reference import swivel_jet
+
+        row = np.zeros(len(self.iv))
+        if entry[0] == "joint":
+            k = int(entry[1])
+            row[k] = 1.0
+            return float(q[k]), row
+        pts = self.links(q, entry[1:4])
+        psi = swivel_jet(np.concatenate([p for p, _ in pts]), np.fromstring(entry[4], sep=" "))
+        return psi.v, psi.g @ np.vstack([j for _, j in pts])
+
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """The rows of the geometric Jacobian the task uses (pose: all; cartesian: Jv; polar:
         Jv's x, y rows)."""
         _, _, jg = self.frame(q)
-        return {"pose": jg, "cartesian": jg[:3], "polar": jg[:2], "spherical": jg[:3]}[self.task]
+        rows = {"pose": jg, "cartesian": jg[:3], "polar": jg[:2], "spherical": jg[:3]}[self.task]
+        if not self.extra:
+            return rows
+        return np.vstack([rows] + [self.self_motion(q, e)[1] for e in self.extra])
 
     def cond(self, q: np.ndarray) -> float:
         """cond_2 of :meth:`jacobian` (inf when singular)."""
@@ -160,6 +198,49 @@ class _Kinematics:
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """g(q) of the spec's joints."""
         return self.pin.computeGeneralizedGravity(self.model, self.data, self._q(q))[self.iv]
+
+
+def _choose_self_motion(
+    kin: _Kinematics,
+    joints: list[str],
+    q_seed: np.ndarray,
+    qs: np.ndarray,
+    count: int,
+    choices: list[tuple[str, str, str]],
+) -> tuple[list[str], tuple[str, str, str, np.ndarray] | None]:
+    """Pick ``count`` self-motion coordinates greedily: each time the candidate whose completed
+    Jacobian has the lowest largest cond over the seed and the box samples ``qs``. Sets
+    ``kin.extra``; returns the spec names and the swivel table (None when not chosen)."""
+    root_joints = {j.name: j for j in model_urdf.joints(ET.fromstring(kin.text))}
+    cands: dict[str, tuple[str, ...]] = {
+        f"joint:{j}": ("joint", str(i)) for i, j in enumerate(joints)
+    }
+    swivel = None
+    if len(joints) == 7 and kin.task == "pose":
+        sh, el, wr = (root_joints[joints[i]].child for i in (1, 3, 5))
+        (ps, _), (_, _), (pw, _) = kin.links(q_seed, (sh, el, wr))
+        u = (pw - ps) / np.linalg.norm(pw - ps)
+        axis = np.array([0.0, 0.0, 1.0]) if abs(u[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        cands["swivel"] = ("swivel", sh, el, wr, " ".join(repr(float(v)) for v in axis))
+        swivel = (sh, el, wr, axis)
+    configs = np.vstack([q_seed[None], qs])
+    chosen: list[str] = []
+    for _ in range(count):
+        scores = {}
+        for name, entry in cands.items():
+            if name in chosen:
+                continue
+            kin.extra = [cands[c] for c in chosen] + [entry]
+            scores[name] = max(kin.cond(q) for q in configs)
+        best = min(scores, key=lambda c: (scores[c], c))
+        chosen.append(best)
+        ranked = sorted(scores, key=lambda c: (scores[c], c))
+        table = ", ".join(f"{c} {scores[c]:.3g}" for c in ranked)
+        choices.append(("task.self_motion", best, f"largest cond(J) over the workspace: {table}"))
+    kin.extra = [cands[c] for c in chosen]
+    if not all(math.isfinite(kin.cond(q)) for q in configs[:1]):
+        raise PhforceError("no self-motion coordinate completes the task to an invertible J")
+    return chosen, (swivel if "swivel" in chosen else None)
 
 
 def _cond(j: np.ndarray) -> float:
@@ -237,13 +318,13 @@ def new_robot(
         )  # fmt: skip
     n = len(joints)
     if task is None:
-        if n not in TASK_FOR_N:
+        if n not in TASK_FOR_N and n < 6:
             raise SpecError(
                 "task.type", f"{n} joints: give --task (pose: 6, cartesian: 3, polar: 2)", _WHERE
             )
-        task = TASK_FOR_N[n]
-        choices.append(("task", task, f"{n} joints"))
-    if TASK_DIM[task] != n:
+        task = TASK_FOR_N.get(n, "pose")
+        choices.append(("task", task, f"{n} joints" + (" (redundant)" if n > 6 else "")))
+    if TASK_DIM[task] > n:
         raise SpecError(
             "task.type", f"task '{task}' has {TASK_DIM[task]} coordinates, the arm {n} joints",
             _WHERE,
@@ -306,6 +387,13 @@ def new_robot(
             break
         half /= 2
 
+    extra_names: list[str] = []
+    swivel_table: tuple[str, str, str, np.ndarray] | None = None
+    if n > TASK_DIM[task]:
+        extra_names, swivel_table = _choose_self_motion(
+            kin, joints, q_seed, qs, n - TASK_DIM[task], choices
+        )
+
     pos, rot, jg = kin.frame(q_seed)
     M, grav = kin.mass(q_seed), kin.gravity(q_seed)
     efforts = {j.name: j.effort for j in model_urdf.joints(raw_root)}
@@ -337,9 +425,8 @@ def new_robot(
                     "joint's spare torque after gravity"))  # fmt: skip
 
     # gains: ks, kf bounded by the sampled-data frequency rule
-    A = jg @ np.linalg.solve(M, jg.T) if task == "pose" else None
-    jt = kin.jacobian(q_seed)
-    A = jt @ np.linalg.solve(M, jt.T) if A is None else A
+    jt = kin.jacobian(q_seed)  # pose: the geometric rows (the chart's J at the seed's R_ref)
+    A = jt @ np.linalg.solve(M, jt.T)
 
     def task_jacobian(q: np.ndarray) -> np.ndarray:
         """J of the task's own chart at q (polar, spherical: about the anchor)."""
@@ -357,15 +444,16 @@ def new_robot(
         rho = float(np.linalg.norm((pos - anchor)[: 2 if task == "polar" else 3]))
         r_idx, s_idx = [0], list(range(1, len(A)))
     else:
-        names = ["x", "y", "z", "rx", "ry", "rz"][: len(A)]
+        names = (["x", "y", "z", "rx", "ry", "rz"][: TASK_DIM[task]] + extra_names)
         r_idx = [names.index(c) for c in constrained]
         s_idx = [i for i in range(len(A)) if i not in r_idx]
     w_max = OMEGA_H_MAX / period_s
     angular = ("angle", "azimuth", "elevation", "rx", "ry", "rz")
     charts = {"polar": ["distance", "angle"], "spherical": ["distance", "azimuth", "elevation"]}
-    coords = charts.get(task, ["x", "y", "z", "rx", "ry", "rz"])
+    coords = charts.get(task, ["x", "y", "z", "rx", "ry", "rz"][: TASK_DIM[task]]) + extra_names
     groups = {
-        kind: [i for i in s_idx if (coords[i] in angular) == (kind == "rotation")]
+        kind: [i for i in s_idx if (coords[i] in angular or coords[i] in extra_names)
+               == (kind == "rotation")]  # fmt: skip
         for kind in ("position", "rotation")
     }
     ks_groups = {}
@@ -399,6 +487,7 @@ def new_robot(
         free_names = [c for c in ["x", "y", "z", "rx", "ry", "rz"] if c not in constrained]
         natural = {"x": pos[0], "y": pos[1], "z": pos[2], "rx": 0.0, "ry": 0.0, "rz": 0.0}
         s_star = [natural[c] for c in free_names]
+        s_star += [kin.self_motion(q_seed, e)[0] for e in kin.extra]
     elif task == "cartesian":
         rpy = None
         natural = {"x": pos[0], "y": pos[1], "z": pos[2]}
@@ -432,6 +521,14 @@ def new_robot(
               "constrained = [" + ", ".join(f'"{c}"' for c in constrained) + "]"]  # fmt: skip
     if task == "pose":
         lines.append(f"reference_rpy = {_toml_list(rpy)}  # the seed's orientation")
+    if extra_names:
+        lines.append("self_motion = [" + ", ".join(f'"{c}"' for c in extra_names) + "]"
+                     "  # completes the redundant arm's task (lowest cond(J))")  # fmt: skip
+    if swivel_table is not None:
+        sh, el, wr, axis = swivel_table
+        lines += ["", "[task.swivel]  # the elbow's swivel angle about the shoulder-wrist line",
+                  f'shoulder = "{sh}"', f'elbow = "{el}"', f'wrist = "{wr}"',
+                  f"reference = {_toml_list(axis)}  # psi = 0: the elbow on its side"]  # fmt: skip
     if task == "polar":
         lines += ['plane = "xy"', f"anchor = {_toml_list(anchor)}"]
     if task == "spherical":

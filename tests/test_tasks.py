@@ -162,6 +162,7 @@ def test_bad_general_specs_name_the_field(case, tmp_path):
     assert info.value.field == field
     if case == "redundant":
         assert "redundant arm" in str(info.value)
+        assert "self_motion" in str(info.value)  # the remedy
 
 
 @pytest.mark.parametrize(
