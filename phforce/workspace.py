@@ -13,6 +13,14 @@ occur, and cond(A) of the inverse operational-space inertia A = J M^-1 J'.
 limit ``[safety] cond_J_max`` (phf_step refuses such states), so that a spec whose declared
 region reaches a singularity is caught before any simulation.
 
+For a redundant arm (``[task] self_motion``) J is the task's rows completed by the self-motion
+coordinates' rows. J can lose rank where the task's own rows (6 x 7 for a 7-joint arm holding a
+pose) keep full rank: an *algorithmic* singularity of the chosen self-motion coordinates (the
+swivel angle's where the elbow reaches the shoulder-wrist line or that line the reference
+axis; a joint angle's where the other joints alone cannot make the task's motions). The scan
+reports cond of the task's own rows beside cond(J), and the largest ratio of the two with
+where it occurs, so an algorithmic singularity is told apart from the arm's own.
+
 Condition numbers of a task with mixed units (metres and radians) depend on the units; they are
 reported as they are, in SI.
 """
@@ -50,6 +58,11 @@ class WorkspaceReport:
     cond_A_median: float
     cond_A_max: float
     cond_J_limit: float
+    #: redundant arms: largest cond of the task's own rows (without the self-motion rows), and
+    #: the largest cond(J) / that cond with its configuration (0 and () otherwise)
+    cond_task_rows_max: float = 0.0
+    algorithmic_ratio_max: float = 0.0
+    q_algorithmic_max: tuple[float, ...] = ()
 
     @property
     def passed(self) -> bool:
@@ -70,6 +83,12 @@ class WorkspaceReport:
             f"{self.sigma_min_J:.3g}; geometric [Jv; Jw]: cond <= {self.cond_geometric_max:.3g}, "
             f"sigma_min >= {self.sigma_min_geometric:.3g}; cond(A) median {self.cond_A_median:.3g}"
             f", max {self.cond_A_max:.3g} ({self.samples} configurations)"
+            + (
+                f"; self-motion: the task's own rows cond <= {self.cond_task_rows_max:.3g}, "
+                f"cond(J) at most {self.algorithmic_ratio_max:.3g} x theirs"
+                if self.algorithmic_ratio_max
+                else ""
+            )
         )
 
 
@@ -98,12 +117,16 @@ def scan_workspace(spec: RobotSpec, samples: int = 2000, seed: int = 0) -> Works
     idx = [model.joints[model.getJointId(j)].idx_v for j in spec.joints]
     iq = [model.joints[model.getJointId(j)].idx_q for j in spec.joints]
     qs = sample_workspace(spec, samples, seed)
-    cond_j, smin_j, cond_g, smin_g, cond_a = [], [], [], [], []
+    cond_j, smin_j, cond_g, smin_g, cond_a, cond_t = [], [], [], [], [], []
+    own = len(spec.task.coordinates)
     for q in qs:
         _, J, _ = ref.task(q)
         s = np.linalg.svd(J, compute_uv=False)
         cond_j.append(s[0] / s[-1] if s[-1] > 0 else math.inf)
         smin_j.append(s[-1])
+        if spec.task.self_motion:
+            st = np.linalg.svd(J[:own], compute_uv=False)
+            cond_t.append(st[0] / st[-1] if st[-1] > 0 else math.inf)
         M, _ = ref.mass(q)
         cond_a.append(float(np.linalg.cond(J @ np.linalg.solve(M, J.T))))
         qf = pin.neutral(model)
@@ -118,6 +141,15 @@ def scan_workspace(spec: RobotSpec, samples: int = 2000, seed: int = 0) -> Works
     cond_arr = np.array(cond_j)
     k_max, k_min = int(np.argmax(cond_arr)), int(np.argmin(np.array(smin_j)))
     limit = spec.safety.cond_J_max if spec.safety is not None else DEFAULT_COND_J_MAX
+    extra: dict[str, object] = {}
+    if cond_t:
+        ratio = cond_arr / np.array(cond_t)
+        k_alg = int(np.argmax(np.where(np.isfinite(ratio), ratio, np.inf)))
+        extra = {
+            "cond_task_rows_max": float(max(cond_t)),
+            "algorithmic_ratio_max": float(ratio[k_alg]),
+            "q_algorithmic_max": tuple(float(v) for v in qs[k_alg]),
+        }
     return WorkspaceReport(
         robot=spec.name,
         samples=len(qs),
@@ -133,6 +165,7 @@ def scan_workspace(spec: RobotSpec, samples: int = 2000, seed: int = 0) -> Works
         cond_A_median=float(np.median(cond_a)),
         cond_A_max=float(max(cond_a)),
         cond_J_limit=float(limit),
+        **extra,  # type: ignore[arg-type]
     )
 
 
@@ -141,10 +174,17 @@ def check_workspace(spec: RobotSpec, samples: int = 2000, seed: int = 0) -> Work
     report = scan_workspace(spec, samples, seed)
     if not report.passed:
         q = "[" + ", ".join(f"{v:.4g}" for v in report.q_cond_J_max) + "]"
+        hint = ""
+        if report.algorithmic_ratio_max and report.q_algorithmic_max == report.q_cond_J_max:
+            hint = (
+                f" (an algorithmic singularity: there cond(J) is {report.algorithmic_ratio_max:.3g}"
+                " x that of the task's own rows; another [task] self_motion coordinate may avoid"
+                " it)"
+            )
         raise CheckFailed(
             f"{spec.name}: the declared workspace [q_min, q_max] reaches cond(J) = "
             f"{report.cond_J_max:.3g} at q = {q}, above safety.cond_J_max = "
-            f"{report.cond_J_limit:.3g} (the runtime would refuse it as singular); shrink "
+            f"{report.cond_J_limit:.3g} (the runtime would refuse it as singular){hint}; shrink "
             "[workspace] away from the singularity"
         )
     return report

@@ -41,10 +41,16 @@ ROBOTS = {
     ),  # fmt: skip
     # UR10 (ROS description with <transmission> blocks): 6 joints, the flange frame tool0
     "ur10": ("ur_description/urdf/ur10_robot.urdf", ["--ee", "tool0"]),
+    # UFACTORY xArm7: a redundant arm (7 joints, <ros2_control> and <transmission> blocks); not
+    # shipped: `new` completes the pose task with a self-motion coordinate
+    "xarm7": ("xarm_description/urdf/xarm7.urdf", ["--ee", "link7"]),
 }
-LOCKED = {"z1": {"jointGripper"}, "so100": {"wrist_flex", "wrist_roll", "gripper"}, "ur10": set()}
-# the Z1's link06 and the SO-100's wrist carry mass: a massless tool frame beyond them
-EE_FRAME = {"z1": "link06_tool", "so100": "wrist_tool", "ur10": "tool0"}
+LOCKED = {
+    "z1": {"jointGripper"}, "so100": {"wrist_flex", "wrist_roll", "gripper"}, "ur10": set(),
+    "xarm7": set(),
+}  # fmt: skip
+# the Z1's link06, the SO-100's wrist and the xArm's link7 carry mass: a massless tool frame
+EE_FRAME = {"z1": "link06_tool", "so100": "wrist_tool", "ur10": "tool0", "xarm7": "link7_tool"}
 
 
 def _new(tmp: Path, name: str) -> subprocess.CompletedProcess:
@@ -67,6 +73,8 @@ def made(request, tmp_path_factory):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "what was chosen" in proc.stdout
     spec = load_spec(tmp / f"{name}.toml")
+    if spec.n > 6:  # the self-motion choice and its comparison are printed
+        assert "task.self_motion" in proc.stdout and spec.task.self_motion
     lib = build_robot(spec, tmp / "build").library
     return spec, lib, source, before
 
@@ -79,6 +87,8 @@ def test_new_writes_a_vendored_urdf_and_a_spec(made):
         assert gone not in text
     assert {j for j, _ in spec.locked} == LOCKED[spec.name]
     assert spec.ee_frame == EE_FRAME[spec.name]
+    for gone in ("<ros2_control", "mu_coulomb"):
+        assert gone not in spec.urdf.read_text()
 
 
 def test_new_spec_passes_verify(made):

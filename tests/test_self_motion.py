@@ -178,3 +178,20 @@ def test_swivel_without_its_table_is_refused(tmp_path):
     with pytest.raises(SpecError) as info:
         load_spec(write(tmp_path, text))
     assert info.value.field == "task.swivel" and "missing" in str(info.value)
+
+
+def test_workspace_scan_tells_algorithmic_singularities_apart(tmp_path):
+    """panda_joint2's angle as the seventh coordinate: the completed J is singular where the
+    other six joints cannot make the pose's motions (q1 = q3 = q5 = 0 among them), although the
+    arm's own rows keep full rank; the check names it."""
+    from phforce.errors import CheckFailed
+    from phforce.workspace import check_workspace, scan_workspace
+
+    shipped = scan_workspace(load_spec("panda"), samples=200)
+    assert shipped.cond_J_max < 50 and shipped.algorithmic_ratio_max < 5
+    text = without_swivel_table(panda_text(self_motion='self_motion = ["joint:panda_joint2"]'))
+    spec = load_spec(write(tmp_path, text))
+    report = scan_workspace(spec, samples=200)
+    assert report.cond_task_rows_max < 20 and report.algorithmic_ratio_max > 1e6
+    with pytest.raises(CheckFailed, match="algorithmic singularity"):
+        check_workspace(spec, samples=200)
