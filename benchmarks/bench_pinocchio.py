@@ -1,9 +1,10 @@
-"""Pinocchio C++ baseline for `phforce bench`: crba + computeJointJacobians on UR5, in C++.
+"""Pinocchio C++ baseline for `phforce bench`: crba + computeJointJacobians on ur5 and panda.
 
 Builds ``benchmarks/pinocchio_harness/ur5_crba.cpp`` against the headers and libraries of the
 installed ``pin`` wheel (its ``cmeel.prefix``), with the compile definitions that Pinocchio's
-CMake config exports, runs it on the URDF that the robot's spec names, with configurations drawn
-in the spec's ``[workspace]`` region, and writes JSON (flat keys):
+CMake config exports, runs it on the model URDF of each robot's spec (its locked joints fixed,
+e.g. the Panda's fingers: the joints the controller moves), with configurations drawn in the
+spec's ``[workspace]`` region, and writes JSON (flat keys):
 
 * ``pinocchio.<robot>.crba_jacobians_ns_median`` and ``..._ns_p99``: one crba followed by one
   computeJointJacobians, each iteration timed alone with std::chrono::steady_clock;
@@ -16,7 +17,7 @@ Boost's (``pip install -e ".[bench]"`` installs cmeel-eigen, cmeel-urdfdom-heade
 cmeel-boost into the same prefix). The build takes about a minute and is cached in
 ``--build-dir`` by a hash of the source, the flags and the Pinocchio version.
 
-Usage: ``python benchmarks/bench_pinocchio.py [--robot ur5] [--iterations N] [--json FILE]``.
+Usage: ``python benchmarks/bench_pinocchio.py [--robots ur5 panda] [--iterations N] [--json FILE]``.
 """
 
 from __future__ import annotations
@@ -30,7 +31,6 @@ import shutil
 import subprocess
 import sys
 import time
-import tomllib
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -150,13 +150,16 @@ def build(build_dir: Path, rebuild: bool = False) -> tuple[Path, float, list[str
 
 
 def robot_setup(robot: str) -> tuple[Path, list[float], list[float], list[str]]:
-    """URDF, workspace bounds and joint names of a shipped robot (read from its spec TOML)."""
-    spec = REPO / "phforce" / "robots" / robot / f"{robot}.toml"
-    if not spec.is_file():
-        raise BenchError(f"no spec {spec}")
-    raw = tomllib.loads(spec.read_text())
-    ws = raw["workspace"]
-    return (spec.parent / raw["urdf"]).resolve(), ws["q_min"], ws["q_max"], raw["joints"]
+    """Model URDF (locked joints fixed: the joints phforce's controller moves), workspace bounds
+    and joint names of a shipped robot, from its spec."""
+    from phforce.errors import PhforceError
+    from phforce.spec import load_spec
+
+    try:
+        spec = load_spec(robot)
+    except PhforceError as exc:
+        raise BenchError(str(exc)) from None
+    return spec.urdf, list(spec.q_min), list(spec.q_max), list(spec.joints)
 
 
 def run(
@@ -202,7 +205,7 @@ def run(
 def main(argv: list[str] | None = None) -> int:
     """Command line: build, run, print and optionally write the JSON."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--robot", default="ur5")
+    p.add_argument("--robots", nargs="*", default=["ur5", "panda"])
     p.add_argument("--iterations", type=int, default=200_000)
     p.add_argument("--warmup", type=int, default=20_000)
     p.add_argument("--seed", type=int, default=1)
@@ -211,7 +214,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", type=Path, help="write the results to this file")
     args = p.parse_args(argv)
     try:
-        doc = run(args.robot, args.iterations, args.warmup, args.seed, args.build_dir, args.rebuild)
+        doc: dict[str, object] = {}
+        for robot in args.robots:
+            doc.update(
+                run(robot, args.iterations, args.warmup, args.seed, args.build_dir, args.rebuild)
+            )
     except BenchError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

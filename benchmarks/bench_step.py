@@ -209,7 +209,7 @@ def _cpu() -> str:
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark; print a summary; write --json."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--robots", nargs="*", default=["ur5", "planar_elbow"])
+    p.add_argument("--robots", nargs="*", default=["ur5", "planar_elbow", "panda"])
     p.add_argument("--iterations", type=int, default=20000)
     p.add_argument("--warmup", type=int, default=2000)
     p.add_argument(

@@ -6,6 +6,11 @@ flat JSON object (dotted keys such as ``ur5.step_ns_median`` or
 the same Python (so that timings do not share a process) and their objects are merged into one
 document, with ``bench.parts`` (which ran), ``bench.missing`` (scripts not present) and
 ``bench.wall_s``. A part that fails makes the command fail (exit 1) after the others ran.
+
+Ratios of figures measured in the same run are added (:func:`ratios`):
+``ratio.<robot>.step_over_pinocchio`` (phf_step's median over Pinocchio's crba +
+computeJointJacobians on the same robot) and ``ratio.panda.step_over_ur5`` (the redundant arm's
+phf_step over the 6-DOF one's).
 """
 
 from __future__ import annotations
@@ -37,6 +42,22 @@ def bench_dir() -> Path:
     if not d.is_dir():
         raise PhforceError(f"no benchmarks/ folder at {d}: run phforce from a source checkout")
     return d
+
+
+def ratios(doc: dict[str, object]) -> dict[str, float]:
+    """The ratios of medians in ``doc`` (module docstring) that its keys allow."""
+    out: dict[str, float] = {}
+    for key, value in doc.items():
+        if not key.endswith(".step_ns_median") or key.count(".") != 1:
+            continue
+        robot = key.split(".")[0]
+        pin_ns = doc.get(f"pinocchio.{robot}.crba_jacobians_ns_median")
+        if isinstance(pin_ns, int | float) and isinstance(value, int | float) and pin_ns > 0:
+            out[f"ratio.{robot}.step_over_pinocchio"] = round(float(value) / float(pin_ns), 3)
+    panda, ur5 = doc.get("panda.step_ns_median"), doc.get("ur5.step_ns_median")
+    if isinstance(panda, int | float) and isinstance(ur5, int | float) and ur5 > 0:
+        out["ratio.panda.step_over_ur5"] = round(float(panda) / float(ur5), 3)
+    return out
 
 
 def run_bench(
@@ -82,6 +103,7 @@ def run_bench(
             doc.update(part_doc)
             ran.append(part)
             log(f"{script.name}: {len(part_doc)} keys in {time.perf_counter() - t_part:.1f} s")
+    doc.update(ratios(doc))
     doc["schema_version"] = SCHEMA_VERSION
     doc["bench.parts"] = ran
     doc["bench.missing"] = missing

@@ -47,7 +47,17 @@ def test_parts_are_merged(tmp_path, monkeypatch):
     assert doc["pinocchio.ur5.crba_jacobians_ns_median"] == 1100.0
     assert doc["bench.parts"] == ["step", "pinocchio"] and doc["bench.missing"] == []
     assert doc["schema_version"] == 1
+    assert doc["ratio.ur5.step_over_pinocchio"] == round(900.0 / 1100.0, 3)
+    assert "ratio.panda.step_over_ur5" not in doc  # no panda figure in this run
     assert json.loads(out.read_text()) == doc
+
+
+def test_ratios_use_figures_of_the_same_document():
+    doc = {"ur5.step_ns_median": 4000.0, "panda.step_ns_median": 5000.0,
+           "pinocchio.panda.crba_jacobians_ns_median": 1250.0, "pinocchio.ur5.other": 1.0}
+    assert bench.ratios(doc) == {
+        "ratio.panda.step_over_pinocchio": 4.0, "ratio.panda.step_over_ur5": 1.25,
+    }  # fmt: skip
 
 
 def test_missing_and_failing_parts(tmp_path, monkeypatch):
