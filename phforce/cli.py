@@ -334,6 +334,8 @@ def cmd_workspace(args: argparse.Namespace) -> int:
 
     spec = _load_checked(args.spec)
     json_path = _writable_file(args.json, "--json")
+    if args.self_motion_candidates:
+        return _self_motion_table(spec, args, json_path)
     report = scan_workspace(
         spec,
         samples=_at_least(args.samples, 1, "--samples"),
@@ -350,6 +352,36 @@ def cmd_workspace(args: argparse.Namespace) -> int:
             f"cond(J) reaches {report.cond_J_max:.3g} in the workspace, above safety.cond_J_max "
             f"= {report.cond_J_limit:.3g}"
         )
+    return 0
+
+
+def _self_motion_table(spec: object, args: argparse.Namespace, json_path: Path | None) -> int:
+    """``phforce workspace --self-motion-candidates``: the comparison table (and JSON)."""
+    import json
+
+    from rich.table import Table
+
+    from phforce.schema import versioned
+    from phforce.workspace import self_motion_candidates
+
+    rows = self_motion_candidates(
+        spec,  # type: ignore[arg-type]
+        samples=_at_least(args.samples, 1, "--samples"),
+        seed=_at_least(args.seed, 0, "--seed"),
+    )
+    name = getattr(spec, "name", "")
+    table = Table(title=f"{name}: candidates for the last self-motion coordinate")
+    table.add_column("candidate", no_wrap=True)
+    for col in ("cond(J) median", "cond(J) max", "cond(J) / own rows, max", "cond(A) max"):
+        table.add_column(col, justify="right")
+    for name, r in rows:
+        table.add_row(name, f"{r.cond_J_median:.3g}", f"{r.cond_J_max:.3g}",
+                      f"{r.algorithmic_ratio_max:.3g}", f"{r.cond_A_max:.3g}")  # fmt: skip
+    console.print(table)
+    if json_path is not None:
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        doc = {"candidates": [{"name": n, **r.as_dict()} for n, r in rows]}
+        json_path.write_text(json.dumps(versioned(doc), indent=2) + "\n")
     return 0
 
 
@@ -490,6 +522,12 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--samples", type=int, default=2000, help="configurations sampled")
     w.add_argument("--seed", type=int, default=0)
     w.add_argument("--json", help="write the report as JSON to this file")
+    w.add_argument(
+        "--self-motion-candidates",
+        action="store_true",
+        help="redundant arms: scan the workspace with each candidate for the last self-motion "
+        "coordinate (every joint's angle, the spec's swivel) and print the comparison",
+    )
     w.set_defaults(func=cmd_workspace)
     b = sub.add_parser("bench", help="step-time benchmark and the Pinocchio C++ baseline")
     b.add_argument("parts", nargs="*", help="step, pinocchio (default: both)")

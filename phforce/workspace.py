@@ -169,6 +169,30 @@ def scan_workspace(spec: RobotSpec, samples: int = 2000, seed: int = 0) -> Works
     )
 
 
+def self_motion_candidates(
+    spec: RobotSpec, samples: int = 2000, seed: int = 0
+) -> list[tuple[str, WorkspaceReport]]:
+    """A redundant arm's last self-motion coordinate replaced in turn by each candidate (every
+    joint's angle, and the spec's swivel angle if it has one), each scanned over the same
+    workspace; sorted by the largest cond(J). PhforceError for a spec without self-motion."""
+    import dataclasses
+
+    from phforce.self_motion import SelfMotion
+
+    task = spec.task
+    if not task.self_motion:
+        raise PhforceError(f"spec {spec.name} has no [task] self_motion to compare")
+    cands = [SelfMotion(kind="joint", joint=j, index=i) for i, j in enumerate(spec.joints)]
+    cands += [sm for sm in task.self_motion if sm.kind == "swivel"]
+    out = []
+    for cand in cands:
+        if cand in task.self_motion[:-1]:
+            continue
+        alt = dataclasses.replace(task, self_motion=(*task.self_motion[:-1], cand))
+        out.append((cand.name, scan_workspace(dataclasses.replace(spec, task=alt), samples, seed)))
+    return sorted(out, key=lambda item: (item[1].cond_J_max, item[0]))
+
+
 def check_workspace(spec: RobotSpec, samples: int = 2000, seed: int = 0) -> WorkspaceReport:
     """:func:`scan_workspace`, raising CheckFailed when cond(J) reaches ``safety.cond_J_max``."""
     report = scan_workspace(spec, samples, seed)

@@ -34,6 +34,8 @@ MUJOCO_DIR = Path(mujoco.__file__).parent
 SANITIZE = "-fsanitize=address,undefined -fno-sanitize-recover=all"
 #: The robots the loop tests run: the chain plant and the axis-spring plant.
 ROBOTS = ("planar_elbow", "ur5")
+#: The robots whose C loop is compared with the Python one: those, and the redundant arm.
+MATCHED = (*ROBOTS, "panda")
 
 
 def make_example(
@@ -101,6 +103,11 @@ def robot_example(request, tmp_path_factory) -> tuple[str, Path, Path]:
     return (request.param, *built(request.param, tmp_path_factory))
 
 
+@pytest.fixture(scope="module", params=MATCHED)
+def matched_example(request, tmp_path_factory) -> tuple[str, Path, Path]:
+    return (request.param, *built(request.param, tmp_path_factory))
+
+
 def run_loop(prog: Path, xml: Path, *args: str, wrapper: list[str] | None = None) -> dict:
     out = xml.parent / f"run_{os.getpid()}_{abs(hash(args))}.json"
     cmd = [*(wrapper or []), str(prog), str(xml), "--quiet", "--json", str(out), *args]
@@ -132,16 +139,17 @@ def test_loop_runs_in_real_time_and_reports_latency(robot_example, period):
     assert res["monitor"]["flagged"] == 0 and res["monitor"]["jcl_final"] < 0.5
 
 
-def test_c_loop_matches_the_python_plant(robot_example):
+def test_c_loop_matches_the_python_plant(matched_example):
     """Same plant (exported MJCF) and controller: the C loop reproduces the Python closed loop.
 
     Both start from the q0 the MJCF holds (6 significant digits); the MJCF's body placements and
     inertias are rounded to 6 digits too (the Python plant's come from the URDF), and the ur5
     spring is applied by each side's own code. The controller is the same objects (the
     example's, linked into a shared library for ctypes). Measured: the final force errors agree
-    to 2e-10 relative on ur5 (1e-7 on jaco2).
+    to 2e-10 relative on ur5 (1e-7 on jaco2, 2.4e-5 on panda: 7 joints, the swivel angle, the
+    hand's fused inertia in the rounded MJCF).
     """
-    robot, prog, xml = robot_example
+    robot, prog, xml = matched_example
     spec = load_spec(robot)
     period = spec.period_s
     res = run_loop(prog, xml, "--period", str(period), "--duration", "2", "--free-run")
@@ -150,7 +158,7 @@ def test_c_loop_matches_the_python_plant(robot_example):
     sim = simulate(Plant(spec), lambda t, q, qd, f: c.step(q, qd, f, period), q0, 2.0, period)
     last = sim.t >= 1.0 - 1e-9
     py = float(np.mean(np.abs(sim.f[last, 0] - spec.f_star[0])))
-    assert res["force_error_final_N"] == pytest.approx(py, rel=1e-6)
+    assert res["force_error_final_N"] == pytest.approx(py, rel=1e-4 if robot == "panda" else 1e-6)
     assert res["status"]["fault"] == 0
 
 

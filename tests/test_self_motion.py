@@ -195,3 +195,20 @@ def test_workspace_scan_tells_algorithmic_singularities_apart(tmp_path):
     assert report.cond_task_rows_max < 20 and report.algorithmic_ratio_max > 1e6
     with pytest.raises(CheckFailed, match="algorithmic singularity"):
         check_workspace(spec, samples=200)
+
+
+def test_self_motion_candidates_are_compared_on_the_same_workspace(tmp_path):
+    from phforce.cli import main
+    from phforce.workspace import self_motion_candidates
+
+    rows = self_motion_candidates(load_spec("panda"), samples=60)
+    names = [n for n, _ in rows]
+    assert sorted(names) == sorted([f"joint:panda_joint{i}" for i in range(1, 8)] + ["swivel"])
+    maxima = [r.cond_J_max for _, r in rows]
+    assert maxima == sorted(maxima) and maxima[-1] > 1e6  # joint 2: algorithmically singular
+    out = tmp_path / "cands.json"
+    assert main(["workspace", "panda", "--samples", "60", "--self-motion-candidates",
+                 "--json", str(out)]) == 0  # fmt: skip
+    assert out.read_text().count('"name"') == 8
+    with pytest.raises(Exception, match="no \\[task\\] self_motion"):
+        self_motion_candidates(load_spec("ur5"), samples=5)
