@@ -22,7 +22,8 @@ Choices (each printed, with the reason):
   tool position, pulled by an elastic chain;
 * self-motion coordinates (a redundant arm: more joints than task coordinates): among the
   candidates (every joint's angle; for 7 joints and a pose task the elbow's swivel angle, with
-  the 2nd, 4th and 6th joints' child links as shoulder, elbow and wrist), greedily the one that
+  the 2nd, 4th and 6th joints' child links as shoulder, elbow and wrist, its reference the
+  base's z made perpendicular to the seed's shoulder-wrist line), greedily the one that
   keeps the largest cond(J) of the completed Jacobian lowest over the workspace box, then the
   next; the comparison is printed;
 * seed configuration: the lowest cond(J) of :data:`SEED_SAMPLES` random configurations inside
@@ -220,7 +221,11 @@ def _choose_self_motion(
         sh, el, wr = (root_joints[joints[i]].child for i in (1, 3, 5))
         (ps, _), (_, _), (pw, _) = kin.links(q_seed, (sh, el, wr))
         u = (pw - ps) / np.linalg.norm(pw - ps)
-        axis = np.array([0.0, 0.0, 1.0]) if abs(u[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        # the reference: "up" (the base's z) made perpendicular to the seed's shoulder-wrist
+        # line, so that the line stays far from it near the seed (x when the line is vertical)
+        up = np.array([0.0, 0.0, 1.0]) if abs(u[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        axis = up - (up @ u) * u
+        axis = np.round(axis / np.linalg.norm(axis), 4)
         cands["swivel"] = ("swivel", sh, el, wr, " ".join(repr(float(v)) for v in axis))
         swivel = (sh, el, wr, axis)
     configs = np.vstack([q_seed[None], qs])
