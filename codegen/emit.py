@@ -20,6 +20,7 @@ import casadi as cs
 from phforce.derive.decomposition import torque_functions
 from phforce.derive.law import PARAM_NAMES, Derivation
 from phforce.derive.monitor import runtime_functions
+from phforce.derive.wrench import tool_function
 from phforce.spec import RobotSpec
 
 STAMP = (
@@ -131,7 +132,8 @@ def _model_c(spec: RobotSpec, funcs: dict[str, cs.Function], stamp: str) -> str:
         + f"    .monitor = &{name}_monitor,\n"
         + f"    .estimator = &{name}_estimator,\n"
         + "    .step_factor = NULL, /* step_factor, step_law: the one-stage robust law */\n"
-        + "    .step_law = NULL\n"
+        + "    .step_law = NULL,\n"
+        + f"    .tool = {funcs['tool'].name()}\n"
         + "};\n\n"
         + f"const phf_model *{name}_model(void) {{ return &{name}_model_desc; }}\n"
     )
@@ -287,6 +289,7 @@ def emit_robot(spec: RobotSpec, derivation: Derivation, out_dir: Path) -> EmitRe
         **derivation.functions(),
         **runtime_functions(derivation),
         **torque_functions(derivation),
+        "tool": tool_function(spec, derivation.rb),
     }
     name = spec.name
     ops = {k: f.n_instructions() for k, f in funcs.items()}

@@ -18,6 +18,7 @@ import casadi as cs
 from phforce.codegen import emit as base
 from phforce.derive.general import KernelDerivation
 from phforce.derive.law import PARAM_NAMES
+from phforce.derive.wrench import tool_function
 from phforce.spec import RobotSpec
 
 #: PHF_KERNELS_WORK of runtime/include/phforce_kernels.h (doubles of runtime scratch).
@@ -72,7 +73,7 @@ def _model_c(
     sz_arg = max(7, *(f.sz_arg() for f in funcs.values()))
     sz_res = max(7, *(f.sz_res() for f in funcs.values()))
     sz_iw = max(f.sz_iw() for f in funcs.values())
-    sz_w = max(kernel_w + KERNELS_WORK, funcs["jacobian"].sz_w())
+    sz_w = max(kernel_w + KERNELS_WORK, funcs["jacobian"].sz_w(), funcs["tool"].sz_w())
     params = ", ".join(base._c_double(v) for v in spec.params_vector())
     n_params = len(spec.params_vector())
     damping = ", ".join(
@@ -126,7 +127,8 @@ def _model_c(
         + f"    .monitor = &{name}_monitor,\n"
         + f"    .estimator = &{name}_estimator,\n"
         + f"    .step_factor = {name}_step_factor,\n"
-        + f"    .step_law = {name}_step_law\n"
+        + f"    .step_law = {name}_step_law,\n"
+        + f"    .tool = {funcs['tool'].name()}\n"
         + "};\n\n"
         + f"const phf_model *{name}_model(void) {{ return &{name}_model_desc; }}\n\n"
         + f"const phf_kernels *{name}_kernels(void) {{ return &{name}_kernels_desc; }}\n"
@@ -165,7 +167,7 @@ def task_manifest(spec: RobotSpec) -> dict[str, object]:
 def emit_kernels(spec: RobotSpec, kd: KernelDerivation, out_dir: Path) -> base.EmitResult:
     """Write the kernels-path C of ``spec`` into ``out_dir`` (created; phforce files replaced)."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    funcs = kd.functions()
+    funcs = {**kd.functions(), "tool": tool_function(spec, kd.rb)}
     name = spec.name
     ops = {k: f.n_instructions() for k, f in funcs.items()}
     digest = spec.digest()

@@ -29,7 +29,9 @@ class RigidBodyModel:
     default the base frame); ``rotation`` the 3 x 3 orientation of the end-effector frame in the
     task frame; ``gravity`` the n-vector gravity torque g(q) for the spec's gravity vector (so
     that u = u_law + g(q) compensates it); ``trig`` the same quantities, and the geometric
-    Jacobian, as SX of (q, cos q, sin q) (TrigForm, for the kernels path).
+    Jacobian, as SX of (q, cos q, sin q) (TrigForm, for the kernels path); ``frame_rotation``
+    the constant 3 x 3 orientation of the task frame in the world frame (the frame the spec's
+    gravity vector is given in).
     """
 
     q: cs.SX
@@ -38,6 +40,7 @@ class RigidBodyModel:
     rotation: cs.SX | None = None
     gravity: cs.SX | None = None
     trig: TrigForm | None = None
+    frame_rotation: cs.SX | None = None
 
 
 @dataclass
@@ -135,6 +138,7 @@ def build_rigid_body_model(spec: RobotSpec) -> RigidBodyModel:
         rotation=trig.to_q(rotation),
         gravity=trig.to_q(gravity),
         trig=trig,
+        frame_rotation=t_base[:3, :3],
     )
 
 

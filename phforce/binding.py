@@ -33,7 +33,7 @@ LIMIT_FLAGS = {1: "PHF_LIMIT_TAU", 2: "PHF_LIMIT_RATE", 4: "PHF_LIMIT_SIGMA", 8:
 PHF_MAX_N = 8
 PHF_MAX_M = 8
 #: PHF_ABI_VERSION of runtime/include/phforce.h: the phf_model layout this binding reads.
-PHF_ABI_VERSION = 1
+PHF_ABI_VERSION = 2
 
 
 def status_name(status: int) -> str:
@@ -110,6 +110,25 @@ class _Model(ctypes.Structure):
         ("estimator", ctypes.c_void_p),  # const phf_estimator_config * (cestimators._Config)
         ("step_factor", _FN),  # NULL (None) for closed-form models
         ("step_law", _FN),
+        ("tool", _FN),  # tool(q) -> (p, R, Jg, g_tool): phf_wrench_force
+    ]
+
+
+class SensorMount(ctypes.Structure):
+    """phf_sensor_mount (phforce.h): the wrist sensor's origin and axes (3 x 3 column-major) in
+    the end-effector frame."""
+
+    _fields_ = [("position", ctypes.c_double * 3), ("rotation", ctypes.c_double * 9)]
+
+
+class Payload(ctypes.Structure):
+    """phf_payload (phforce.h): mass (kg), centre of mass (m) and bias wrench, sensor frame."""
+
+    _fields_ = [
+        ("mass", ctypes.c_double),
+        ("com", ctypes.c_double * 3),
+        ("bias_force", ctypes.c_double * 3),
+        ("bias_torque", ctypes.c_double * 3),
     ]
 
 
@@ -180,6 +199,23 @@ class CController:
             _DP,
             _DP,
             ctypes.c_double,
+        ]
+        L.phf_set_sensor_mount.argtypes = [ctypes.c_void_p, ctypes.POINTER(SensorMount)]
+        L.phf_set_payload.argtypes = [ctypes.c_void_p, ctypes.POINTER(Payload)]
+        L.phf_get_sensor_mount.argtypes = [ctypes.c_void_p]
+        L.phf_get_sensor_mount.restype = ctypes.POINTER(SensorMount)
+        L.phf_get_payload.argtypes = [ctypes.c_void_p]
+        L.phf_get_payload.restype = ctypes.POINTER(Payload)
+        L.phf_wrench_force.argtypes = [ctypes.c_void_p, _DP, _DP, _DP, _DP, _DP]
+        L.phf_step_wrench.argtypes = [
+            ctypes.c_void_p,
+            _DP,
+            _DP,
+            _DP,
+            _DP,
+            ctypes.c_double,
+            _DP,
+            _DP,
         ]
         self._ctrl = ctypes.create_string_buffer(L.phf_controller_size())
         work_bytes = L.phf_work_size(ctypes.cast(self._model_ptr, ctypes.c_void_p))
@@ -271,6 +307,86 @@ class CController:
             _ptr(self._tau),
         )
         return int(status), self._tau.copy()
+
+    def set_sensor_mount(self, position: np.ndarray, rotation: np.ndarray) -> None:
+        """Set the wrist sensor's origin (3) and axes (3 x 3, sensor to end-effector frame) on
+        the tool link (phf_set_sensor_mount); PhforceError for a rotation that is not one."""
+        mount = SensorMount()
+        mount.position[:] = self._vec(position, 3)
+        rot = np.asarray(rotation, dtype=np.float64).reshape(3, 3)
+        mount.rotation[:] = rot.reshape(-1, order="F")
+        self._check(
+            self.lib.phf_set_sensor_mount(self._ctrl, ctypes.byref(mount)), "phf_set_sensor_mount"
+        )
+
+    def set_payload(
+        self,
+        mass: float,
+        com: np.ndarray,
+        bias_force: np.ndarray | None = None,
+        bias_torque: np.ndarray | None = None,
+    ) -> None:
+        """Set the payload (mass, kg; centre of mass, m) and the bias wrench (N, N m), all in
+        the sensor frame (phf_set_payload); the bias defaults to 0."""
+        pl = Payload()
+        pl.mass = float(mass)
+        pl.com[:] = self._vec(com, 3)
+        pl.bias_force[:] = self._vec(np.zeros(3) if bias_force is None else bias_force, 3)
+        pl.bias_torque[:] = self._vec(np.zeros(3) if bias_torque is None else bias_torque, 3)
+        self._check(self.lib.phf_set_payload(self._ctrl, ctypes.byref(pl)), "phf_set_payload")
+
+    @property
+    def sensor_mount(self) -> tuple[np.ndarray, np.ndarray]:
+        """The sensor mount (position (3), rotation (3 x 3)) phf_wrench_force uses (copies)."""
+        mount = self.lib.phf_get_sensor_mount(self._ctrl).contents
+        return np.array(mount.position[:]), np.array(mount.rotation[:]).reshape(3, 3, order="F")
+
+    @property
+    def payload(self) -> dict[str, object]:
+        """The payload phf_wrench_force compensates: mass, com, bias_force, bias_torque."""
+        pl = self.lib.phf_get_payload(self._ctrl).contents
+        return {
+            "mass": float(pl.mass),
+            "com": np.array(pl.com[:]),
+            "bias_force": np.array(pl.bias_force[:]),
+            "bias_torque": np.array(pl.bias_torque[:]),
+        }
+
+    def wrench_force(
+        self, q: np.ndarray, force: np.ndarray, torque: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(f (m), w (6)) from a raw sensor wrench (phf_wrench_force): f = (J^-T Jg' w)[:m]
+        for w the bias- and payload-compensated wrench at the tool origin, task frame."""
+        f = np.zeros(self.m)
+        w = np.zeros(6)
+        status = self.lib.phf_wrench_force(
+            self._ctrl,
+            _ptr(self._vec(q, self.n)),
+            _ptr(self._vec(force, 3)),
+            _ptr(self._vec(torque, 3)),
+            _ptr(f),
+            _ptr(w),
+        )
+        self._check(status, "phf_wrench_force")
+        return f, w
+
+    def step_wrench_status(
+        self, q: np.ndarray, qdot: np.ndarray, force: np.ndarray, torque: np.ndarray, dt: float
+    ) -> tuple[int, np.ndarray, np.ndarray]:
+        """One servo step from a raw sensor wrench (phf_step_wrench): (status, tau, f used)."""
+        n = self.n
+        f = np.zeros(self.m)
+        status = self.lib.phf_step_wrench(
+            self._ctrl,
+            _ptr(self._vec(q, n)),
+            _ptr(self._vec(qdot, n)),
+            _ptr(self._vec(force, 3)),
+            _ptr(self._vec(torque, 3)),
+            float(dt),
+            _ptr(self._tau),
+            _ptr(f),
+        )
+        return int(status), self._tau.copy(), f
 
     def law(
         self, q: np.ndarray, qdot: np.ndarray, f: np.ndarray, fdot: np.ndarray, sigma: np.ndarray

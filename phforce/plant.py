@@ -73,6 +73,9 @@ ANCHOR_SITE = "phf_anchor"
 CHAIN_TENDON = "phf_chain"
 FORCE_SENSOR = "phf_force"
 TORQUE_SENSOR = "phf_torque"
+#: The tool body a ``tool_payload`` adds beyond the sensor site, and its radius (m).
+PAYLOAD_BODY = "phf_payload"
+PAYLOAD_RADIUS = 0.03
 #: Task types whose constrained coordinate is the distance to the anchor (an elastic chain).
 DISTANCE_TASKS = ("polar", "spherical")
 #: Task types whose constrained coordinates may be position components (axis springs).
@@ -198,6 +201,13 @@ class Plant:
     ``force_noise_std`` (N) and ``seed`` override ``simulation.force_noise_std``/``seed``:
     Gaussian noise, drawn once per state (each reset and each :meth:`step`), added to the force
     that :meth:`force` reports (not to the physics; :meth:`true_force` is the noise-free one).
+    ``tool_payload`` ((mass, centre of mass)): a tool body ``phf_payload`` of that mass (kg),
+    its centre of mass (m) given in the end-effector frame, welded to ``ee_frame`` beyond the
+    sensor site (a solid sphere of radius :data:`PAYLOAD_RADIUS` about its centre): the sensor
+    then reads its weight and inertia too (:meth:`raw_wrench`, :meth:`force`), as a wrist sensor
+    with a tool does; the controller's model does not know it (compensate it with
+    phf_set_payload, phforce.payload). :func:`check_model_consistency` adds it to Pinocchio's
+    model of the URDF.
 
     Attributes: ``model``/``data`` (MuJoCo), ``spec``, ``n``, ``m``, ``dt`` (physics step, s),
     ``environment`` ("chain" or "axis", see :func:`environment_kind`), ``force_offset`` (d, shape
@@ -216,7 +226,18 @@ class Plant:
         stiffness_poly: tuple[float, float] | None = None,
         force_noise_std: float | None = None,
         seed: int | None = None,
+        tool_payload: tuple[float, tuple[float, float, float]] | None = None,
     ) -> None:
+        self.payload_mass, self.payload_com = 0.0, np.zeros(3)
+        if tool_payload is not None:
+            mass, com = float(tool_payload[0]), np.asarray(tool_payload[1], dtype=float)
+            if not (math.isfinite(mass) and mass > 0) or com.shape != (3,):
+                raise PhforceError(
+                    f"tool_payload must be (mass > 0, centre of mass (3)), got {tool_payload!r}"
+                )
+            if not np.all(np.isfinite(com)):
+                raise PhforceError(f"tool_payload's centre of mass must be finite, got {com}")
+            self.payload_mass, self.payload_com = mass, com.copy()
         if spec.environment is None:
             raise PhforceError(
                 f"spec '{spec.name}' has no [environment] table: the plant needs the "
@@ -346,6 +367,14 @@ class Plant:
                 + fuse_hint
             )
         tool.add_site(name=TOOL_SITE, pos=[0.0, 0.0, 0.0])
+        if self.payload_mass > 0.0:
+            inertia = 0.4 * self.payload_mass * PAYLOAD_RADIUS**2  # solid sphere
+            body = tool.add_body(name=PAYLOAD_BODY, pos=list(self.payload_com))
+            body.explicitinertial = True
+            body.ipos = [0.0, 0.0, 0.0]  # the centre of mass at the body's origin
+            body.iquat = [1.0, 0.0, 0.0, 0.0]
+            body.mass = self.payload_mass
+            body.inertia = [inertia, inertia, inertia]
 
         if self.environment == "chain":
             frame.add_site(name=ANCHOR_SITE, pos=list(spec.task.anchor))
@@ -536,6 +565,36 @@ class Plant:
         """(force, torque) that the arm exerts on the tool at ``phf_tool``, world frame (copies)."""
         rot = self._tool_mat.reshape(3, 3)
         return rot @ self._force_reading, rot @ self._torque_reading
+
+    def raw_wrench(self) -> tuple[np.ndarray, np.ndarray]:
+        """The force/torque sensor's raw reading (copies): the force and the torque about the
+        site ``phf_tool`` (the end-effector origin) that the arm exerts on the tool side, in the
+        site's frame (= the end-effector frame), with whatever the tool side carries in it (a
+        ``tool_payload``'s weight and inertia). The input of phf_step_wrench."""
+        return self._force_reading.copy(), self._torque_reading.copy()
+
+    def static_raw_wrench(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`raw_wrench` with the arm held still at q, free of the environment and the
+        push (no spring force, no xfrc_applied): joint torques equal to MuJoCo's gravity torque,
+        so qacc = 0 and the sensor reads the tool side's weight alone. Uses its own MjData (the
+        plant's state is left alone); for payload identification (phforce.payload)."""
+        if self.environment != "axis":
+            raise PhforceError(
+                "static_raw_wrench needs an axis environment (a chain's tendon cannot be "
+                "detached from the compiled model)"
+            )
+        m = self.model
+        d = mujoco.MjData(m)
+        d.qpos[:] = np.asarray(q, dtype=float)
+        d.qvel[:] = 0.0
+        mujoco.mj_forward(m, d)
+        d.qfrc_applied[:] = d.qfrc_bias
+        mujoco.mj_forward(m, d)
+        adr = [
+            int(m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, name)])
+            for name in (FORCE_SENSOR, TORQUE_SENSOR)
+        ]
+        return d.sensordata[adr[0] : adr[0] + 3].copy(), d.sensordata[adr[1] : adr[1] + 3].copy()
 
     def force(self) -> np.ndarray:
         """Measured f (eqs 12-13), shape (m,): f_i = g_i' R_site s, s the force sensor reading,
@@ -759,6 +818,13 @@ def check_model_consistency(
     if not pmodel.existFrame(spec.ee_frame, pin.FrameType.BODY):
         raise ModelMismatchError(f"Pinocchio has no frame '{spec.ee_frame}' in {spec.urdf.name}")
     fid = pmodel.getFrameId(spec.ee_frame, pin.FrameType.BODY)
+    if plant.payload_mass > 0.0:  # the plant's tool body, on the joint that carries ee_frame
+        frame = pmodel.frames[fid]
+        inertia = 0.4 * plant.payload_mass * PAYLOAD_RADIUS**2
+        body = pin.Inertia(plant.payload_mass, np.zeros(3), inertia * np.eye(3))
+        at = frame.placement * pin.SE3(np.eye(3), plant.payload_com)
+        pmodel.inertias[frame.parentJoint] = pmodel.inertias[frame.parentJoint] + at.act(body)
+        pdata = pmodel.createData()
     iq, iv = [], []
     for name in spec.joints:
         if not pmodel.existJointName(name):

@@ -412,6 +412,58 @@ class Reference:
         sigma_dot = ksigma * t.T[:, :m].T @ z
         return t.J.T @ (v_std + v_ext) + self.gravity(q), sigma_dot
 
+    # --- wrist force/torque sensor ------------------------------------------------------------
+    def sensor_gravity(self, q: np.ndarray, mount_rotation: np.ndarray | None = None) -> np.ndarray:
+        """The spec's gravity vector (world frame) in the sensor frame at q: R_s' R_ee' g, with
+        R_ee the end-effector frame's world orientation (Pinocchio) and R_s the mount rotation
+        (sensor axes in the end-effector frame; identity by default)."""
+        pin.framesForwardKinematics(self.model, self.data, self._full(q))
+        r_s = np.eye(3) if mount_rotation is None else np.asarray(mount_rotation, dtype=float)
+        r_ee = self.data.oMf[self.ee].rotation
+        return r_s.T @ (r_ee.T @ np.asarray(self.spec.gravity, dtype=float))
+
+    def wrench_force(
+        self,
+        q: np.ndarray,
+        force: np.ndarray,
+        torque: np.ndarray,
+        mount_position: np.ndarray | None = None,
+        mount_rotation: np.ndarray | None = None,
+        mass: float = 0.0,
+        com: np.ndarray | None = None,
+        bias_force: np.ndarray | None = None,
+        bias_torque: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(f, w): the force conjugate to the constrained r (eqs 12-13) from a raw sensor wrench.
+
+        ``force``, ``torque``: the wrench the arm side exerts on the tool side, sensor frame,
+        about the sensor origin. Compensated by the bias and the payload's weight, whose
+        reading at rest is F_p = -mass g_s, com x F_p (g_s: :meth:`sensor_gravity`); moved to the
+        end-effector origin (lever ``mount_position``) and into the task frame: w = [F; tau].
+        Then J' f_x = Jg' w (virtual work: Jg' w is the joint torque of w), with J = dx/dq from
+        :meth:`task` and Jg the frame Jacobian (Pinocchio, LOCAL_WORLD_ALIGNED, rotated into
+        the task frame); f = f_x[:m].
+        """
+        z3 = np.zeros(3)
+        p_s = z3 if mount_position is None else np.asarray(mount_position, dtype=float)
+        r_s = np.eye(3) if mount_rotation is None else np.asarray(mount_rotation, dtype=float)
+        c = z3 if com is None else np.asarray(com, dtype=float)
+        bf = z3 if bias_force is None else np.asarray(bias_force, dtype=float)
+        bt = z3 if bias_torque is None else np.asarray(bias_torque, dtype=float)
+        g_s = self.sensor_gravity(q, r_s)
+        f_p = -mass * g_s
+        f_c = np.asarray(force, dtype=float) - bf - f_p
+        t_c = np.asarray(torque, dtype=float) - bt - np.cross(c, f_p)
+        k = self.kinematics(q)
+        rot = k["R"]
+        f_ee = r_s @ f_c
+        t_ee = r_s @ t_c + np.cross(p_s, f_ee)
+        w = np.concatenate([rot @ f_ee, rot @ t_ee])
+        jg = np.vstack([k["je"], k["jw"]])
+        _, J, _ = self.task(q)
+        f_x = np.linalg.solve(J.T, jg.T @ w)
+        return f_x[: self.m], w
+
     # --- plant ------------------------------------------------------------------------------
     def joint_accel(self, q: np.ndarray, qdot: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """qddot of the plant (eq 4) for total joint torque ``tau`` (damping -B qdot added here)."""

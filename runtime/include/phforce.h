@@ -66,7 +66,7 @@ extern "C" {
  * phf_model.abi_version (its first field); phf_init() and phf_monitor_init() refuse a model with
  * another value (PHF_ERR_ABI) and phf_work_size() returns 0 for it: regenerate that robot's C.
  */
-#define PHF_ABI_VERSION 1
+#define PHF_ABI_VERSION 2
 
 /** Largest supported number of joints, constrained directions and parameters. */
 #define PHF_MAX_N 8
@@ -179,6 +179,13 @@ typedef struct {
      */
     phf_casadi_fn step_factor;
     phf_casadi_fn step_law;
+    /**
+     * tool(q) -> (p (3), R (9, column-major), Jg (6*n, column-major), g_tool (3)): the
+     * end-effector frame's origin p and orientation R in the task frame, its geometric Jacobian
+     * [v; omega] = Jg qdot (task frame) and the spec's gravity vector in the end-effector frame
+     * (derive/wrench.py), for phf_wrench_force().
+     */
+    phf_casadi_fn tool;
 } phf_model;
 
 /** Return values of phf_model.step_factor. */
@@ -209,6 +216,26 @@ typedef enum {
     PHF_ERR_ABI = -7          /**< init: the model's abi_version is not PHF_ABI_VERSION */
 } phf_status;
 
+/**
+ * Where a wrist force/torque sensor sits on the tool link (the end-effector frame, ee_frame):
+ * its origin and axes in the end-effector frame. Fixed; set once with phf_set_sensor_mount().
+ */
+typedef struct {
+    double position[3]; /**< sensor origin in the end-effector frame, m */
+    double rotation[9]; /**< sensor axes in the end-effector frame (3 x 3 column-major, det +1) */
+} phf_sensor_mount;
+
+/**
+ * What the sensor carries beyond its measuring plane (the tool), in the sensor frame, and its
+ * bias: set once with phf_set_payload() (phforce.payload identifies them from static poses).
+ */
+typedef struct {
+    double mass;           /**< payload mass, kg (>= 0) */
+    double com[3];         /**< payload centre of mass in the sensor frame, m */
+    double bias_force[3];  /**< the sensor's force reading with no load, N (sensor frame) */
+    double bias_torque[3]; /**< the sensor's torque reading with no load, N m (sensor frame) */
+} phf_payload;
+
 /** Controller state. Treat as opaque; the layout may change between versions. */
 typedef struct {
     const phf_model *model;
@@ -220,6 +247,8 @@ typedef struct {
     double tau_prev[PHF_MAX_N];  /**< torque written by the previous step (rate limit) */
     double sigma_sample[PHF_MAX_M]; /**< sigma at the last step's sample (before integration) */
     double cond_J;               /**< cond_2(J) at the last step's q (0 before the first) */
+    phf_sensor_mount sensor;     /**< the wrist sensor's pose on the tool (phf_step_wrench) */
+    phf_payload payload;         /**< the payload and bias it compensates (phf_step_wrench) */
     const double **arg;          /**< work: CasADi argument pointers */
     double **res;                /**< work: CasADi result pointers */
     phf_int *iw;                 /**< work: CasADi integer work */
@@ -291,6 +320,65 @@ int phf_reset(phf_controller *c);
  */
 int phf_step(phf_controller *c, const double *q, const double *qdot, const double *f, double dt,
              double *tau);
+
+/* ---------------------------------------------------------------------------------------------
+ * Wrist force/torque sensor. A sensor between the arm's last link and the tool measures the
+ * wrench (force, torque about its origin) that the arm side exerts on the tool side, in the
+ * sensor frame: the environment's reaction, plus the tool's weight (and inertia), plus a bias.
+ * phf_wrench_force() compensates the bias and the payload's weight and maps the wrench to the
+ * force f conjugate to the constrained task coordinates r (eqs 12-13), with the sign of the
+ * MuJoCo plant's f (phforce/plant.py): at rest f = dV/dr, the force the arm applies to the
+ * environment (f = +k (r - L0) for a stretched spring).
+ * ------------------------------------------------------------------------------------------- */
+
+/**
+ * Set the sensor's pose on the tool link (see phf_sensor_mount). PHF_ERR_ARG (nothing changes)
+ * for a non-finite entry or a rotation that is not orthonormal with det +1 to 1e-9 (entries of
+ * R'R - I and det R - 1). After phf_init() the mount is the identity (the sensor frame is the
+ * end-effector frame).
+ */
+int phf_set_sensor_mount(phf_controller *c, const phf_sensor_mount *mount);
+
+/**
+ * Set the payload and bias (see phf_payload). PHF_ERR_ARG (nothing changes) for a non-finite
+ * entry or a negative mass. After phf_init() the payload is zero (mass 0, no bias).
+ */
+int phf_set_payload(phf_controller *c, const phf_payload *payload);
+
+/** The controller's sensor mount and payload (NULL for a null controller). */
+const phf_sensor_mount *phf_get_sensor_mount(const phf_controller *c);
+const phf_payload *phf_get_payload(const phf_controller *c);
+
+/**
+ * The force f (m) from a sensor wrench (force, torque: 3 each, sensor frame, about the sensor
+ * origin) at joint angles q. With g_s = R_s' g_tool the gravity vector in the sensor frame
+ * (R_s = mount rotation, g_tool from the model's tool kernel):
+ *   compensated:  F_c = force - bias_force - F_p,  tau_c = torque - bias_torque - com x F_p,
+ *                 F_p = -mass g_s (the reading the payload's weight causes at rest);
+ *   at the tool origin, task frame (p_s = mount position, R = tool orientation):
+ *                 F = R R_s F_c,  tau = R (R_s tau_c + p_s x (R_s F_c));
+ *   generalized:  J' f_x = Jg' [F; tau]  (f_x = J^-T Jg' w, Gaussian elimination with partial
+ *                 pivoting), f = f_x[:m]  (polar/spherical: the force along the distance;
+ *                 cartesian/pose: the force components; torques for rotation coordinates).
+ * J is the task Jacobian (the model's jacobian function), Jg the tool's geometric Jacobian.
+ * wrench (6, may be NULL) receives [F; tau], the compensated wrench at the tool origin in the
+ * task frame. Pure (the controller's mount, payload and work only). Returns PHF_OK,
+ * PHF_ERR_ARG (a null pointer, a model without a tool function), PHF_ERR_NONFINITE (q or the
+ * wrench), PHF_ERR_EVAL (a kernel failed or wrote a non-finite value) or PHF_ERR_SINGULAR (J
+ * singular: a zero pivot); f is then not to be used.
+ */
+int phf_wrench_force(phf_controller *c, const double *q, const double *force,
+                     const double *torque, double *f, double *wrench);
+
+/**
+ * phf_step() fed with the force f of phf_wrench_force(q, force, torque). A failure of the
+ * mapping is a fault like phf_step()'s, with the same safe torque and its status
+ * (PHF_ERR_NONFINITE for a non-finite wrench, PHF_ERR_EVAL or PHF_ERR_SINGULAR as above,
+ * PHF_ERR_ARG with tau = 0 for a null pointer). f_out (m, may be NULL) receives the force the
+ * step used (unspecified after a fault of the mapping).
+ */
+int phf_step_wrench(phf_controller *c, const double *q, const double *qdot, const double *force,
+                    const double *torque, double dt, double *tau, double *f_out);
 
 /*
  * The pure entry points below (phf_law, phf_law_standard, phf_terms, phf_energy) return

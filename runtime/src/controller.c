@@ -152,6 +152,8 @@ int phf_init(phf_controller *c, const phf_model *model, phf_mode mode, void *wor
     c->res = (double **)(void *)bytes;
     memcpy(c->params, model->default_params, (size_t)model->n_params * sizeof(double));
     c->limits = *model->limits;
+    /* the sensor frame is the end-effector frame; no payload (memset above) */
+    c->sensor.rotation[0] = c->sensor.rotation[4] = c->sensor.rotation[8] = 1.0;
     if (phf_estimator_init(&c->est, &cfg) != PHF_OK) {
         memset(c, 0, sizeof(*c));
         return PHF_ERR_ARG;
@@ -372,6 +374,23 @@ int phf_step(phf_controller *c, const double *q, const double *qdot, const doubl
         c->sigma[i] = clamp(s, -lim, lim);
     }
     return flags;
+}
+
+int phf_step_wrench(phf_controller *c, const double *q, const double *qdot, const double *force,
+                    const double *torque, double dt, double *tau, double *f_out) {
+    double f[PHF_MAX_M];
+    int i, st;
+    if (c == NULL || c->model == NULL || tau == NULL) return PHF_ERR_ARG;
+    if (q == NULL || qdot == NULL || force == NULL || torque == NULL ||
+        c->model->tool == NULL) {
+        for (i = 0; i < c->model->n; ++i) tau[i] = 0.0;
+        return PHF_ERR_ARG;
+    }
+    st = phf_wrench_force(c, q, force, torque, f, NULL);
+    if (st != PHF_OK) return fault(c, qdot, tau, st);
+    if (f_out != NULL)
+        for (i = 0; i < c->model->m; ++i) f_out[i] = f[i];
+    return phf_step(c, q, qdot, f, dt, tau);
 }
 
 int phf_law(phf_controller *c, const double *q, const double *qdot, const double *f,
