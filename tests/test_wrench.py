@@ -169,3 +169,60 @@ def test_same_sign_as_the_plant(robot, libs):
         f_c, _ = ref.wrench_force(q, force, torque)
         assert np.abs(f_c - f_plant).max() <= (1e-9 if robot == "ur5" else 1e-5) * scale
         plant.step(ctrl.step(q, qdot, f_plant, spec.period_s), round(spec.period_s / plant.dt))
+
+
+#: The tool of the closed-loop test: 1 kg, its centre of mass 5 cm out along the flange's z.
+TOOL_MASS, TOOL_COM = 1.0, (0.0, 0.0, 0.05)
+
+
+def run_with_tool(lib: Path, compensate: bool, duration_s: float = 4.0) -> np.ndarray:
+    """ur5 (shipped spec, its calibration offset, no push) in MuJoCo with a 1 kg tool beyond the
+    wrist sensor, the robust law on phf_step_wrench's force; returns the environment's force
+    k (z - L0) at every servo sample.
+
+    Gains: the tool's inertial force m a enters the measured f, so the law's direct force gain
+    kf and the secant's differentiation of f close a loop through the tool's acceleration
+    (with the shipped kf = 25 and the 80 Hz secant even 10 g diverges into the torque bound):
+    kf = 0, ksigma = 100 and fdot = k rdot (Broyden with S fixed at the spring's k, gamma
+    1e-6), measured to converge within 1 % in under 3 s."""
+    from phforce.demo import target_configuration
+    from phforce.estimators import EstimatorConfig
+    from phforce.plant import simulate
+
+    spec = load_spec("ur5")
+    env = spec.environment
+    plant = Plant(spec, push=False, tool_payload=(TOOL_MASS, TOOL_COM))
+    ctrl = CController(lib, "ur5")
+    params = ctrl.default_params.copy()
+    params[0], params[3] = 0.0, 100.0  # kf, ksigma
+    ctrl.set_params(params)
+    ctrl.set_estimator(
+        EstimatorConfig(kind="broyden", m=1, gamma=1e-6, dr_reg=1e-3, stiffness0=(env.stiffness,))
+    )
+    if compensate:
+        ctrl.set_payload(TOOL_MASS, TOOL_COM)
+    true_force: list[float] = []
+
+    def law(t: float, q: np.ndarray, qdot: np.ndarray, f: np.ndarray) -> np.ndarray:
+        force, torque = plant.raw_wrench()
+        status, tau, _ = ctrl.step_wrench_status(q, qdot, force, torque, spec.period_s)
+        assert status >= 0, (t, status)
+        true_force.append(env.stiffness * (plant.task_coordinates()[0] - env.rest_length))
+        return tau
+
+    q0 = target_configuration(spec, Reference(spec))
+    simulate(plant, law, q0, duration_s, spec.period_s)
+    return np.array(true_force)
+
+
+def test_closed_loop_with_a_compensated_tool(libs):
+    """With the payload compensated the environment's force is within 1 % of f* over the last
+    second; uncompensated the loop regulates f + m |g| instead, 9.8 N off (98 %)."""
+    f_star = load_spec("ur5").f_star[0]
+    period = load_spec("ur5").period_s
+    last = round(1.0 / period)
+    ok = run_with_tool(libs["ur5"], compensate=True)
+    assert np.abs(ok[-last:] - f_star).max() <= 0.01 * f_star
+    off = run_with_tool(libs["ur5"], compensate=False)
+    err = np.abs(off[-last:] - f_star)
+    assert err.min() >= 0.5 * TOOL_MASS * 9.81
