@@ -4,14 +4,16 @@ own force f (phforce/plant.py: the same sign, f = dV/dr at rest)."""
 
 from __future__ import annotations
 
+import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from phforce.binding import CController
+from phforce.codegen.build import compile_sanitized_executable
 from phforce.errors import PhforceError
-from phforce.paths import generated_dir
+from phforce.paths import generated_dir, runtime_dir
 from phforce.pipeline import cached_compile
 from phforce.plant import Plant
 from phforce.reference import Reference
@@ -38,6 +40,20 @@ def random_rotation(rng: np.random.Generator) -> np.ndarray:
 def libs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     out = tmp_path_factory.mktemp("wrench")
     return {r: cached_compile(generated_dir() / r, out / f"lib{r}.so") for r in ROBOTS}
+
+
+def test_wrench_unit_tests_in_c(tmp_path):
+    """runtime/tests/test_wrench.c (a fake 4-joint model: row exchanges, a mount, a payload at
+    rest, a singular J, faults) under ASan/UBSan, strict warnings."""
+    rt = runtime_dir()
+    exe = compile_sanitized_executable(
+        [rt / "tests" / "test_wrench.c", *sorted((rt / "src").glob("*.c"))],
+        tmp_path / "test_wrench",
+        [rt / "include"],
+    )
+    proc = subprocess.run([str(exe)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert " 0 failed" in proc.stdout
 
 
 @pytest.mark.parametrize("robot", ROBOTS)
