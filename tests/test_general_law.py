@@ -110,7 +110,7 @@ def test_ur5_budgets_and_manifest(ur5):
         5,
     ]
     assert manifest["kernels"]["jacobi_sweeps"] == 6
-    assert set(manifest["functions"]) == {"k0", "kda", "jacobian"}
+    assert set(manifest["functions"]) == {"k0", "kda", "jacobian", "tool"}
 
 
 def test_eigensolver_convergence_is_checked(ur5):

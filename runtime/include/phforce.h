@@ -341,7 +341,8 @@ int phf_set_sensor_mount(phf_controller *c, const phf_sensor_mount *mount);
 
 /**
  * Set the payload and bias (see phf_payload). PHF_ERR_ARG (nothing changes) for a non-finite
- * entry or a negative mass. After phf_init() the payload is zero (mass 0, no bias).
+ * entry or a negative mass. After phf_init() the payload is zero (mass 0, no bias); phf_reset()
+ * keeps the mount and the payload.
  */
 int phf_set_payload(phf_controller *c, const phf_payload *payload);
 
@@ -374,8 +375,10 @@ int phf_wrench_force(phf_controller *c, const double *q, const double *force,
  * phf_step() fed with the force f of phf_wrench_force(q, force, torque). A failure of the
  * mapping is a fault like phf_step()'s, with the same safe torque and its status
  * (PHF_ERR_NONFINITE for a non-finite wrench, PHF_ERR_EVAL or PHF_ERR_SINGULAR as above,
- * PHF_ERR_ARG with tau = 0 for a null pointer). f_out (m, may be NULL) receives the force the
- * step used (unspecified after a fault of the mapping).
+ * PHF_ERR_ARG for a null pointer or a model without a tool function: tau = 0 when tau and c
+ * are valid). f_out (m, may be NULL) receives the force the step used (not written after a
+ * fault of the mapping). The mapping evaluates the model's jacobian kernel, and phf_step()
+ * evaluates it (or step_factor) once more: the same work on every call.
  */
 int phf_step_wrench(phf_controller *c, const double *q, const double *qdot, const double *force,
                     const double *torque, double dt, double *tau, double *f_out);
