@@ -11,7 +11,9 @@ It is built with the MjSpec API:
   disabled, the timestep is ``simulation.physics_dt_s``, gravity is on (``dynamics.gravity``, in
   the world frame; the controller compensates it from its own model, the plant does not help);
 * a site ``phf_tool`` at the origin of the body ``ee_frame``, and ``force`` and ``torque``
-  sensors ``phf_force``/``phf_torque`` at it;
+  sensors ``phf_force``/``phf_torque`` at it (a wrist sensor: :meth:`Plant.raw_wrench`); with
+  ``tool_payload`` a tool body ``phf_payload`` beyond it, whose weight and inertia the sensor
+  reads;
 * the elastic environment, V = 1/2 k sum_i (r_i - L0)^2 with k = ``environment.stiffness`` and
   L0 = ``environment.rest_length``, depends on the task's constrained coordinates r only (the
   paper's lossless environment, eqs 3, 12-13), and is realised according to the task type:
