@@ -12,21 +12,30 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-KINDS = ("secant", "broyden", "gradient")
+from phforce.spec import (
+    DEFAULT_FDOT_DR_REG,
+    DEFAULT_FDOT_GAMMA,
+    DEFAULT_FDOT_K_ETA,
+    DEFAULT_FDOT_W_REG,
+    ESTIMATOR_KINDS,
+)
+
+KINDS = ESTIMATOR_KINDS
 
 
 @dataclass(frozen=True)
 class EstimatorConfig:
-    """Settings; see runtime/include/phforce.h (phf_estimator_config) for the ranges."""
+    """Settings; see runtime/include/phforce.h (phf_estimator_config) for the ranges. The
+    defaults are the spec loader's (phforce.spec.DEFAULT_FDOT_*), which are the runtime's."""
 
     kind: str = "secant"
     m: int = 1
     cutoff_hz: float = 80.0
-    gamma: float = 0.2
-    dr_reg: float = 1e-4
+    gamma: float = DEFAULT_FDOT_GAMMA
+    dr_reg: float = DEFAULT_FDOT_DR_REG
     stiffness0: tuple[float, ...] = (0.0,)
-    k_eta: float = 0.5
-    w_reg: float = 1e-4
+    k_eta: float = DEFAULT_FDOT_K_ETA
+    w_reg: float = DEFAULT_FDOT_W_REG
     eta0: tuple[float, ...] = (0.0, 0.0, 0.0)
 
 

@@ -249,6 +249,8 @@ class SimulationSpec:
 ESTIMATOR_KINDS = ("secant", "broyden", "gradient")
 #: Defaults of the estimator parameters (README, "Force-rate estimators"): the paper's Broyden
 #: gain Gamma = 0.2 (eq 47); regularisation lengths sized for 0.05 N force noise at a 4 ms period.
+#: The runtime's PHF_DEFAULT_FDOT_* (phforce.h) and phforce.estimators.EstimatorConfig's defaults
+#: are the same values.
 DEFAULT_FDOT_GAMMA = 0.2
 DEFAULT_FDOT_DR_REG = 3e-3
 DEFAULT_FDOT_K_ETA = 0.05

@@ -111,6 +111,16 @@ typedef enum {
     PHF_EST_GRADIENT = 2  /**< eq 48: normalised gradient descent on a cubic model */
 } phf_estimator_kind;
 
+/** Defaults of the estimator parameters: the fallback settings of a model without its own
+ * (phf_model.estimator NULL) and the spec loader's defaults of `[servo] fdot_*` (the same
+ * values; tests/test_estimators.py checks that they agree): the paper's Broyden gain (eq 47),
+ * regularisation lengths sized for 0.05 N force noise at a 4 ms period, a normalised gradient
+ * step well inside its stable range (0, 2). */
+#define PHF_DEFAULT_FDOT_GAMMA 0.2
+#define PHF_DEFAULT_FDOT_DR_REG 3e-3
+#define PHF_DEFAULT_FDOT_K_ETA 0.05
+#define PHF_DEFAULT_FDOT_W_REG 3e-3
+
 /** Estimator settings (all used kinds' fields must be valid; see phf_estimator_init). */
 typedef struct {
     phf_estimator_kind kind;

@@ -113,10 +113,10 @@ static void model_estimator(const phf_model *model, phf_estimator_config *cfg) {
     cfg->kind = PHF_EST_SECANT;
     cfg->m = model->m;
     cfg->cutoff_hz = model->fdot_cutoff_hz;
-    cfg->gamma = 0.2;
-    cfg->dr_reg = 1e-3;
-    cfg->k_eta = 0.05;
-    cfg->w_reg = 1e-3;
+    cfg->gamma = PHF_DEFAULT_FDOT_GAMMA;
+    cfg->dr_reg = PHF_DEFAULT_FDOT_DR_REG;
+    cfg->k_eta = PHF_DEFAULT_FDOT_K_ETA;
+    cfg->w_reg = PHF_DEFAULT_FDOT_W_REG;
     for (i = 0; i < PHF_MAX_M; ++i) cfg->stiffness0[i] = 0.0;
 }
 
