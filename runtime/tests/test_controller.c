@@ -411,7 +411,8 @@ int main(void) {
         CHECK(fabs(phf_fdot(&c)[0] - 100.0 * 0.3) < 1e-12);
         CHECK(fabs(tau[0] - (0.1 + 0.6 + 5.0 + 30.0)) < 1e-12);
         CHECK(phf_step(&c, q2, qd, f2, 0.004, tau) == PHF_OK);
-        s_expect = 100.0 + 0.2 * (1.0 - 100.0 * 0.1) * 0.1 / (0.1 * 0.1 + 1e-3 * 1e-3);
+        s_expect = 100.0 + 0.2 * (1.0 - 100.0 * 0.1) * 0.1 /
+                               (0.1 * 0.1 + PHF_DEFAULT_FDOT_DR_REG * PHF_DEFAULT_FDOT_DR_REG);
         CHECK(fabs(phf_get_estimator(&c)->S[0] - s_expect) < 1e-9);
         CHECK(fabs(phf_fdot(&c)[0] - s_expect * 0.3) < 1e-9);
         /* a fault restarts the sample but keeps the learnt stiffness */
