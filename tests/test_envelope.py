@@ -119,8 +119,25 @@ def test_limits_that_destabilise_a_converging_case_fail_verify(spec, lib, monkey
 def test_cluster_executors_are_optional_extras():
     with pytest.raises(PhforceError, match=r"phforce\[dask\]"):
         en.make_executor("dask")
+
+
+def test_unknown_executor_is_refused():
     with pytest.raises(PhforceError, match="unknown executor"):
         en.make_executor("slurm")
+
+
+def test_dask_local_cluster_gives_the_process_pool_results(spec, lib, sweep):
+    """The envelope on a distributed.LocalCluster of 2 worker processes (the dask extra, in the
+    dev dependencies) equals the process pool's, scenario by scenario."""
+    distributed = pytest.importorskip("distributed")
+    with (
+        distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                 dashboard_address=None) as cluster,
+        distributed.Client(cluster) as client,
+    ):  # fmt: skip
+        env = en.run_envelope(spec, lib, SCENARIOS[:2], executor=client.get_executor(),
+                              duration_s=3.0)  # fmt: skip
+    assert [_outcome(r) for r in env.results] == [_outcome(r) for r in sweep.results[:2]]
 
 
 def test_plot(spec, sweep, tmp_path):
