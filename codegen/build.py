@@ -13,6 +13,7 @@ import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+from phforce.codegen.manifest import check_generated
 from phforce.errors import BuildError
 from phforce.paths import runtime_dir
 
@@ -52,23 +53,34 @@ def runtime_sources() -> list[Path]:
 
 
 def generated_sources(gen_dir: Path) -> list[Path]:
-    """The generated C sources of one robot folder."""
-    return sorted(gen_dir.glob("*.c"))
+    """The generated C sources of one robot folder: the ``.c`` files its manifest lists, once
+    :func:`~phforce.codegen.manifest.check_generated` found them as the manifest records."""
+    return sorted(gen_dir / name for name in check_generated(gen_dir) if name.endswith(".c"))
 
 
 def compile_shared(gen_dir: Path, out: Path, opt: str = "-O2") -> Path:
     """Compile ``gen_dir``'s C with the runtime into the shared library ``out``; return ``out``.
 
-    Each translation unit is compiled on its own, on up to one process per CPU at once (the
-    CasADi kernels are by far the largest: most of the time of a 6-DOF build), then linked.
+    Only the files ``gen_dir``'s manifest lists take part, with the content it records
+    (:func:`~phforce.codegen.manifest.check_generated`; IntegrityError otherwise): they are
+    copied into the build's own folder and compiled there, so that a file the manifest does not
+    list is neither compiled nor found by an ``#include``. Each translation unit is compiled on
+    its own, on up to one process per CPU at once (the CasADi kernels are by far the largest:
+    most of the time of a 6-DOF build), then linked.
     """
-    srcs = generated_sources(gen_dir)
-    if not srcs:
+    listed = check_generated(gen_dir)
+    if not any(name.endswith(".c") for name in listed):
         raise BuildError(f"no generated C in {gen_dir}")
     out.parent.mkdir(parents=True, exist_ok=True)
-    flags = [*STRICT_FLAGS, opt, "-fPIC", "-I", str(runtime_dir() / "include"), "-I", str(gen_dir)]
-    units = [*srcs, *runtime_sources()]
     with tempfile.TemporaryDirectory(prefix="phforce-build-") as tmp:
+        src_dir = Path(tmp) / gen_dir.name
+        src_dir.mkdir()
+        for name, data in listed.items():
+            (src_dir / name).write_bytes(data)
+        srcs = sorted(src_dir / name for name in listed if name.endswith(".c"))
+        includes = ["-I", str(runtime_dir() / "include"), "-I", str(src_dir)]
+        flags = [*STRICT_FLAGS, opt, "-fPIC", *includes]
+        units = [*srcs, *runtime_sources()]
         objs = [Path(tmp) / f"{i:02d}_{src.stem}.o" for i, src in enumerate(units)]
         jobs = [
             [compiler(), *flags, "-c", str(src), "-o", str(obj)]

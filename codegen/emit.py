@@ -2,8 +2,8 @@
 
 Stages (each a function): the functions come from ``phforce.derive`` (derive), :func:`emit_robot`
 writes ``<robot>_laws.c/.h`` (CasADi), ``<robot>_model.c`` (the runtime descriptor),
-``manifest.json`` and ``spec.json`` into one folder. Output is deterministic: same spec, same
-library versions, same bytes.
+``manifest.json`` (with the SHA-256 of every other file) and ``spec.json`` into one folder.
+Output is deterministic: same spec, same library versions, same bytes.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from pathlib import Path
 
 import casadi as cs
 
+from phforce.codegen.manifest import MANIFEST_NAME, file_digests
 from phforce.derive.decomposition import torque_functions
 from phforce.derive.law import PARAM_NAMES, Derivation
 from phforce.derive.monitor import runtime_functions
@@ -313,13 +314,30 @@ def emit_robot(spec: RobotSpec, derivation: Derivation, out_dir: Path) -> EmitRe
         "entry_point": f"const phf_model *{name}_model(void)",
         "safety": _safety_manifest(spec),
         "fdot_estimator": estimator_manifest(spec),
-        "files": sorted([*files, "spec.json"]),
     }
-    files["manifest.json"] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
-    files["spec.json"] = json.dumps(spec.controller_raw(), indent=2, sort_keys=True) + "\n"
+    return write_folder(spec, out_dir, files, manifest, ops)
+
+
+def write_folder(
+    spec: RobotSpec,
+    out_dir: Path,
+    files: dict[str, str],
+    manifest: dict[str, object],
+    ops: dict[str, int],
+) -> EmitResult:
+    """Write ``files`` (name -> text), ``spec.json`` and ``manifest.json`` into ``out_dir``.
+
+    The manifest gets ``files`` (every name but its own) and ``sha256``: the SHA-256 of each of
+    those files' bytes as written (codegen/manifest.py checks them)."""
+    contents = {name: text.encode() for name, text in files.items()}
+    contents["spec.json"] = (
+        json.dumps(spec.controller_raw(), indent=2, sort_keys=True) + "\n"
+    ).encode()
+    manifest = {**manifest, "files": sorted(contents), "sha256": file_digests(contents)}
+    contents[MANIFEST_NAME] = (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode()
     written = []
-    for fname, text in sorted(files.items()):
+    for fname, data in sorted(contents.items()):
         path = out_dir / fname
-        path.write_text(text)
+        path.write_bytes(data)
         written.append(path)
     return EmitResult(out_dir=out_dir, files=tuple(written), instructions=ops)

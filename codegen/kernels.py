@@ -10,7 +10,6 @@ The descriptor is written with designated initialisers (independent of the field
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import casadi as cs
@@ -205,16 +204,8 @@ def emit_kernels(spec: RobotSpec, kd: KernelDerivation, out_dir: Path) -> base.E
         "entry_point": f"const phf_model *{name}_model(void)",
         "safety": base._safety_manifest(spec),
         "fdot_estimator": base.estimator_manifest(spec),
-        "files": sorted([*files, "spec.json"]),
     }
-    files["manifest.json"] = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
-    files["spec.json"] = json.dumps(spec.controller_raw(), indent=2, sort_keys=True) + "\n"
-    written = []
-    for fname, text in sorted(files.items()):
-        path = out_dir / fname
-        path.write_text(text)
-        written.append(path)
-    return base.EmitResult(out_dir=out_dir, files=tuple(written), instructions=ops)
+    return base.write_folder(spec, out_dir, files, manifest, ops)
 
 
 def emit_any(spec: RobotSpec, derivation: object, out_dir: Path) -> base.EmitResult:

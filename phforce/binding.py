@@ -199,6 +199,11 @@ class CController:
         self._tau = np.zeros(n)
         self._sdot = np.zeros(m)
 
+    @property
+    def descriptor(self) -> _Model:
+        """The compiled model descriptor (``phf_model`` of ``<robot>_model.c``), read in place."""
+        return self._model_ptr.contents
+
     @staticmethod
     def _check(status: int, what: str) -> None:
         if status != 0:

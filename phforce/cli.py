@@ -377,6 +377,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
         seed=_at_least(args.seed, 0, "--seed"),
         skip=frozenset(args.skip or ()),
         lib=_arg_path(args.lib, "--lib"),
+        generated=_arg_path(args.generated, "--generated"),
         out_dir=_out_dir(args.out, Path(".")) if args.out else None,
         workers=_at_least(args.workers, 1, "--workers"),
         executor=args.executor,
@@ -504,9 +505,13 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--out", help="folder for the library and plots (phforce-out/verify/<robot>)")
     v.add_argument("--lib", help="verify this compiled library instead of the spec's")
     v.add_argument(
+        "--generated",
+        help="verify the C of this generated folder (compiled into --out) instead of the spec's",
+    )
+    v.add_argument(
         "--skip",
         action="append",
-        choices=("checks", "casadi", "symbolic", "audit", "discrete", "envelope"),
+        choices=("generated", "checks", "casadi", "symbolic", "audit", "discrete", "envelope"),
         help="skip a section (repeatable)",
     )
     v.add_argument("--workers", type=int, default=2, help="envelope workers (default 2)")

@@ -41,3 +41,7 @@ class ModelMismatchError(PhforceError):
 
 class CheckFailed(PhforceError):
     """A numerical or symbolic check did not meet its tolerance."""
+
+
+class IntegrityError(PhforceError):
+    """A generated folder does not match its manifest (a file edited, missing or stale)."""

@@ -25,6 +25,7 @@ import numpy as np
 from phforce.codegen.build import compile_shared, compiler
 from phforce.codegen.emit import EmitResult, library_versions
 from phforce.codegen.kernels import emit_any
+from phforce.codegen.manifest import check_generated
 from phforce.derive.general import derive_any
 from phforce.derive.model import build_rigid_body_model, crosscheck_with_pinocchio
 from phforce.errors import BuildError, SpecError
@@ -304,6 +305,9 @@ def stale_reason(spec: RobotSpec, out_dir: Path) -> str | None:
     Reusable: ``out_dir/lib<robot>.so`` and ``out_dir/generated/<robot>`` exist, the manifest's
     ``spec_sha256`` is ``spec.digest()``, its ``libraries`` are the installed versions, and the
     build stamp beside the library equals :func:`build_stamp` of the generated folder now.
+    A current manifest whose files are not there as it records them (a file edited or deleted
+    after the build) is not a reason to rebuild over them: IntegrityError, naming the file
+    (:func:`~phforce.codegen.manifest.check_generated`).
     """
     gen = out_dir / "generated" / spec.name
     lib = out_dir / f"lib{spec.name}.so"
@@ -316,9 +320,9 @@ def stale_reason(spec: RobotSpec, out_dir: Path) -> str | None:
         return "the spec hash differs from the manifest's"
     if manifest.get("libraries") != library_versions():
         return f"the library versions differ ({manifest.get('libraries')} -> {library_versions()})"
-    missing = [f for f in manifest.get("files", []) if not (gen / f).is_file()]
-    if missing:
-        return f"generated files missing: {', '.join(missing)}"
+    if "sha256" not in manifest:
+        return "the manifest has no file digests (written by an older phforce)"
+    check_generated(gen)
     stamp = _read_json(stamp_path(lib))
     if stamp is None:
         return f"no readable build stamp {stamp_path(lib).name}"
@@ -331,7 +335,9 @@ def stale_reason(spec: RobotSpec, out_dir: Path) -> str | None:
 
 def cached_compile(gen_dir: Path, library: Path, log: Log = _quiet) -> Path:
     """``compile_shared(gen_dir, library)``, unless ``library`` exists with a build stamp equal to
-    :func:`build_stamp` of ``gen_dir`` (the same generated C, runtime, generator and compiler)."""
+    :func:`build_stamp` of ``gen_dir`` (the same generated C, runtime, generator and compiler).
+    Either way ``gen_dir`` must match its manifest first (IntegrityError naming the file)."""
+    check_generated(gen_dir)
     stamp = build_stamp(gen_dir)
     if library.is_file() and _read_json(stamp_path(library)) == stamp:
         log(f"reusing {library} (compiled from the same {gen_dir.name} C and runtime)")
@@ -356,7 +362,8 @@ def _instructions(manifest: dict) -> dict[str, int]:
 
 def cached_build(spec: RobotSpec, out_dir: Path, log: Log = _quiet) -> BuildResult:
     """:func:`build_robot`, or the earlier build in ``out_dir`` when :func:`stale_reason` finds
-    it current (both under the folder's lock; the spec is validated first either way)."""
+    it current (both under the folder's lock; the spec is validated first either way).
+    IntegrityError when the build's generated files differ from its current manifest."""
     validate_for_build(spec)
     gen = out_dir / "generated" / spec.name
     lib = out_dir / f"lib{spec.name}.so"

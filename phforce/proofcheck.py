@@ -994,6 +994,31 @@ def q_matrix_batch(T: np.ndarray, C: np.ndarray, kpi: float, ksigma: float, m: i
     return Q
 
 
+def reference_laws(
+    spec: RobotSpec, bt: BatchTerms, S: BatchStates, fdot: np.ndarray, params: np.ndarray
+) -> tuple[np.ndarray, ...]:
+    """The reference laws at every state (Reference.law_standard / law_robust, vectorised):
+    (dU/dx', d2U/dx2 xdot, z, the robust tau and sigma_dot, the standard tau)."""
+    n, m = spec.n, spec.m
+    kf, kpi, ksigma = params[0], params[2], params[3]
+    f_star, s_star = params[4 : 4 + m], params[4 + m : 4 + n]
+    ks = params[1] * params[4 + n : 4 + 2 * n - m]  # ks w (eq 26)
+    big_k = kf + 1
+    xdot = _mv(bt.J, S.qdot)
+    du = np.concatenate([big_k * (S.f - f_star), ks * (bt.x[:, m:] - s_star)], axis=1)
+    d2u_xdot = np.concatenate([big_k * fdot, ks * xdot[:, m:]], axis=1)
+    v_std = -np.concatenate([kf * (S.f - f_star) - f_star, ks * (bt.x[:, m:] - s_star)], axis=1)
+    C_ref = bt.C_skew + bt.C_sym
+    mu = np.concatenate([-S.sigma, np.zeros((len(S), n - m))], axis=1)
+    v_ext = -np.linalg.solve(bt.T, (_mv(C_ref, kpi * du) + kpi * d2u_xdot)[..., None])[..., 0] + mu
+    z = bt.pi + kpi * du
+    g = bt.g if bt.g is not None else 0.0  # gravity compensation u += g(q) (Reference laws)
+    tau_ref = _mv(_tr(bt.J), v_std + v_ext) + g
+    sdot_ref = ksigma * np.einsum("nab,na->nb", bt.T[:, :, :m], z)
+    tau_std_ref = _mv(_tr(bt.J), v_std) + g
+    return du, d2u_xdot, z, tau_ref, sdot_ref, tau_std_ref
+
+
 def evaluate_batch(
     spec: RobotSpec,
     ctrl: CController,
@@ -1015,10 +1040,7 @@ def evaluate_batch(
     seconds: dict[str, float] = {}
     n, m = spec.n, spec.m
     params = np.array(spec.params_vector())
-    kf, _, kpi, ksigma = params[:4]
-    f_star, s_star = params[4 : 4 + m], params[4 + m : 4 + n]
-    ks = params[1] * params[4 + n : 4 + 2 * n - m]  # ks w (eq 26)
-    big_k = kf + 1
+    kpi, ksigma = params[2], params[3]
     S = states
 
     def tick(stage: str) -> Callable[[int], None] | None:
@@ -1041,17 +1063,7 @@ def evaluate_batch(
 
     # reference laws (Reference.law_standard / law_robust, vectorised)
     t0 = time.perf_counter()
-    du = np.concatenate([big_k * (S.f - f_star), ks * (bt.x[:, m:] - s_star)], axis=1)
-    d2u_xdot = np.concatenate([big_k * fdot, ks * xdot[:, m:]], axis=1)
-    v_std = -np.concatenate([kf * (S.f - f_star) - f_star, ks * (bt.x[:, m:] - s_star)], axis=1)
-    C_ref = bt.C_skew + bt.C_sym
-    mu = np.concatenate([-S.sigma, np.zeros((len(S), n - m))], axis=1)
-    v_ext = -np.linalg.solve(bt.T, (_mv(C_ref, kpi * du) + kpi * d2u_xdot)[..., None])[..., 0] + mu
-    z = bt.pi + kpi * du
-    g = bt.g if bt.g is not None else 0.0  # gravity compensation u += g(q) (Reference laws)
-    tau_ref = _mv(_tr(bt.J), v_std + v_ext) + g
-    sdot_ref = ksigma * np.einsum("nab,na->nb", bt.T[:, :, :m], z)
-    tau_std_ref = _mv(_tr(bt.J), v_std) + g
+    du, d2u_xdot, z, tau_ref, sdot_ref, tau_std_ref = reference_laws(spec, bt, S, fdot, params)
 
     # the plant: ABA at every sample with the compiled torque, the chain force and the offset
     ext = np.concatenate([-S.f + S.d, np.zeros((len(S), n - m))], axis=1)

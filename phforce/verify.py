@@ -2,6 +2,11 @@
 
 Sections (each can be skipped):
 
+* ``generated``: the compiled descriptor's gains, targets, period, limits, monitor and estimator
+  settings against the spec, and every function the generated C exports (the ``jacobian`` kernel
+  and the singularity guard it feeds, the model terms, both laws, the online energy, eq 40's
+  torque terms) against the NumPy/Pinocchio reference on a few hundred states
+  (:mod:`phforce.generated_checks`);
 * ``checks``: on N sampled states (:func:`phforce.proofcheck.sample_batch`) every identity of the
   proof, evaluated on the compiled C with the NumPy/Pinocchio reference as the independent side
   (:data:`phforce.proofcheck.VERIFY_TOLERANCES`, the residual checks' tolerances scaled per
@@ -20,7 +25,8 @@ Sections (each can be skipped):
 * ``envelope``: the robustness sweep (:mod:`phforce.envelope`: stiffness, noise, delay, d, push
   and damping) with ``phf_step`` as shipped and the law alone, as a table and a plot.
 
-The verdict fails when a check exceeds its tolerance, a SymPy identity is not proven, the robust
+The verdict fails when a descriptor value differs from the spec, a generated function from the
+reference, a check exceeds its tolerance, a SymPy identity is not proven, the robust
 law's energy does not decrease at the spec's own servo period, or a case that is stable (the
 sampled-data study) or converges (the envelope) with the law alone is not with the limits on.
 The result is one JSON document (schema in README.md, "phforce verify") and optionally a Markdown
@@ -48,7 +54,7 @@ from phforce.schema import versioned
 from phforce.spec import RobotSpec
 
 SCHEMA = "phforce-verify/1"
-SECTIONS = ("checks", "casadi", "symbolic", "audit", "discrete", "envelope")
+SECTIONS = ("generated", "checks", "casadi", "symbolic", "audit", "discrete", "envelope")
 #: From this many states on (and with more than one worker) the checks run on a process pool.
 PARALLEL_MIN_SAMPLES = 20_000
 #: States of the audit when the checks ran on a process pool (the first of the same sample).
@@ -63,6 +69,7 @@ class VerifyOptions:
     seed: int = 0
     skip: frozenset[str] = field(default_factory=frozenset)
     lib: Path | None = None
+    generated: Path | None = None
     out_dir: Path | None = None
     workers: int = 2
     executor: str = "process"
@@ -92,12 +99,26 @@ def default_out_dir(spec: RobotSpec, opts: VerifyOptions) -> Path:
     return opts.out_dir if opts.out_dir is not None else Path("phforce-out") / "verify" / spec.name
 
 
+def is_shipped(spec: RobotSpec) -> bool:
+    """Whether ``spec`` is the spec file of the shipped robot of its name."""
+    from phforce.spec import ROBOTS_DIR
+
+    own = ROBOTS_DIR / spec.name / f"{spec.name}.toml"
+    return own.is_file() and own.resolve() == Path(spec.path).resolve()
+
+
 def resolve_library(spec: RobotSpec, opts: VerifyOptions, log: Callable[[str], None]) -> dict:
-    """The compiled controller to verify: ``--lib``; else the checked-in generated/<robot>
-    compiled (when its manifest's spec hash matches the spec); else built from the spec. Both
-    reuse the library already in the output folder while it is current (pipeline.cached_compile,
-    pipeline.cached_build)."""
+    """The compiled controller to verify: ``--lib``; else ``--generated DIR`` compiled; else the
+    checked-in generated/<robot> compiled (the shipped robot's spec, or a spec whose digest its
+    manifest records); else built from the spec. A generated folder must match its manifest and
+    be stamped with the spec's digest (IntegrityError naming the file otherwise). Every path
+    reuses the library already in the output folder while it is current
+    (pipeline.cached_compile, pipeline.cached_build)."""
+    from phforce.codegen.manifest import MANIFEST_NAME, check_generated, read_manifest
+
     out = default_out_dir(spec, opts)
+    if opts.lib is not None and opts.generated is not None:
+        raise PhforceError("--lib and --generated: give one of them")
     if opts.lib is not None:
         lib = Path(opts.lib)
         if not lib.is_file():
@@ -106,9 +127,18 @@ def resolve_library(spec: RobotSpec, opts: VerifyOptions, log: Callable[[str], N
     from phforce.paths import generated_dir
     from phforce.pipeline import cached_build, cached_compile
 
+    if opts.generated is not None:
+        gen = Path(opts.generated)
+        if not gen.is_dir():
+            raise PhforceError(f"--generated {gen}: no such folder")
+        check_generated(gen, spec.digest())
+        lib = cached_compile(gen, out / f"lib{spec.name}.so", log)
+        return {"path": str(lib.resolve()), "source": f"{gen} (given, --generated)"}
     gen = generated_dir() / spec.name
-    manifest = gen / "manifest.json"
-    if manifest.is_file() and json.loads(manifest.read_text()).get("spec_sha256") == spec.digest():
+    if (gen / MANIFEST_NAME).is_file() and (
+        is_shipped(spec) or read_manifest(gen).get("spec_sha256") == spec.digest()
+    ):
+        check_generated(gen, spec.digest(), robot=spec.name)
         lib = cached_compile(gen, out / f"lib{spec.name}.so", log)
         return {"path": str(lib.resolve()), "source": f"generated/{spec.name} (checked in)"}
     build = cached_build(spec, out, log)
@@ -337,7 +367,8 @@ def _versions() -> dict[str, str]:
 
 def verdict(doc: dict) -> list[str]:
     """The names of everything that failed (empty when verify passes)."""
-    failed = [k for k, c in doc.get("checks", {}).items() if not c["passed"]]
+    failed = [f"generated:{k}" for k in doc.get("generated", {}).get("failed", [])]
+    failed += [k for k, c in doc.get("checks", {}).items() if not c["passed"]]
     sym = doc.get("symbolic", {})
     for r in sym.get("results", []):
         if not r["proven"]:
@@ -387,6 +418,18 @@ def run_verify(spec: RobotSpec, opts: VerifyOptions, console: Console) -> dict:
         "sections": [s for s in SECTIONS if opts.runs(s)],
         "versions": _versions(),
     }
+    if opts.runs("generated"):
+        from phforce.generated_checks import run_generated_checks
+
+        t0 = time.perf_counter()
+        with console.status("generated C: the descriptor and every function"):
+            doc["generated"] = run_generated_checks(spec, lib, opts.samples, opts.seed)
+        timing["generated"] = time.perf_counter() - t0
+        log(
+            f"generated C: {len(doc['generated']['descriptor'])} descriptor values and "
+            f"{len(doc['generated']['functions'])} functions on {doc['generated']['samples']} "
+            "states checked"
+        )
     ev = None
     if opts.runs("checks") or opts.runs("audit"):
         t0 = time.perf_counter()

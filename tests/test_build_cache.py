@@ -12,6 +12,7 @@ from conftest import copy_spec
 
 from phforce import pipeline
 from phforce.cli import main
+from phforce.errors import IntegrityError
 from phforce.pipeline import cached_build, cached_compile, stale_reason, stamp_path
 from phforce.simulate import run
 from phforce.spec import load_spec
@@ -105,11 +106,10 @@ def test_tampering_makes_the_build_stale(first, tmp_path):
     assert stale_reason(spec, out).startswith("no readable manifest")
     manifest.write_text(original)
     assert stale_reason(spec, out) is None
-    # the generated C edited after the build
-    src = gen / "my_elbow_model.c"
-    src.write_text(src.read_text() + "\n")
+    # a file beside the manifest's (not compiled) still counts as a change to the build
+    (gen / "notes.txt").write_text("x\n")
     assert stale_reason(spec, out) == "changed since the last build: generated"
-    src.write_text(src.read_text()[:-1])
+    (gen / "notes.txt").unlink()
     stamp = stamp_path(lib)
     stamp.unlink()
     assert stale_reason(spec, out) == "no readable build stamp libmy_elbow.so.build.json"
@@ -150,3 +150,37 @@ def test_derive_always_builds_and_reuses_with_reuse(first, tmp_path, capsys):
     assert main(["derive", str(spec.path), "--out", str(out), "--reuse"]) == 0
     assert f"reusing the build in {out}" in capsys.readouterr().out
     assert lib.stat().st_mtime_ns == mtime
+
+
+def test_edited_generated_c_is_refused_not_rebuilt(first, tmp_path, capsys):
+    """A file of the build's current manifest edited or deleted after the build: derive --reuse
+    (the build cache) refuses with one line naming the file and exit 2, and leaves it as it is."""
+    spec, out, _ = first
+    out = clone(out, tmp_path)
+    src = out / "generated" / "my_elbow" / "my_elbow_model.c"
+    edited = src.read_text().replace(".cond_J_max = 100.0", ".cond_J_max = 1000.0")
+    src.write_text(edited)
+    with pytest.raises(IntegrityError, match="my_elbow_model.c: content differs from manifest"):
+        stale_reason(spec, out)
+    capsys.readouterr()
+    assert main(["derive", str(spec.path), "--out", str(out), "--reuse"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"{src}: content differs" in err
+    assert src.read_text() == edited
+    src.unlink()
+    with pytest.raises(IntegrityError, match="my_elbow_model.c: listed in manifest.json but mis"):
+        cached_build(spec, out)
+
+
+def test_a_manifest_without_digests_rebuilds(first, tmp_path):
+    spec, out, _ = first
+    out = clone(out, tmp_path)
+    manifest = out / "generated" / "my_elbow" / "manifest.json"
+    doc = json.loads(manifest.read_text())
+    del doc["sha256"]
+    manifest.write_text(json.dumps(doc))
+    reason = stale_reason(spec, out)
+    assert reason == "the manifest has no file digests (written by an older phforce)"
+    logs: list[str] = []
+    assert not cached_build(spec, out, logs.append).reused
+    assert stale_reason(spec, out) is None
