@@ -113,6 +113,24 @@ class _Model(ctypes.Structure):
     ]
 
 
+def load_model(lib_path: Path, robot: str) -> tuple[ctypes.CDLL, ctypes._Pointer]:
+    """The library at ``lib_path`` and a pointer to its model descriptor ``<robot>_model()``
+    (``phf_model``), without a controller; PhforceError when the descriptor's ABI version is not
+    the one this binding reads (checked before any other field is read)."""
+    lib = ctypes.CDLL(str(lib_path))
+    get_model = getattr(lib, f"{robot}_model")
+    get_model.restype = ctypes.POINTER(_Model)
+    ptr = get_model()
+    model = ptr.contents
+    if model.abi_version != PHF_ABI_VERSION:
+        raise PhforceError(
+            f"{Path(lib_path).name}: the model '{robot}' was generated for runtime ABI "
+            f"{model.abi_version}, this phforce reads ABI {PHF_ABI_VERSION} (PHF_ABI_VERSION):"
+            " rebuild the library from the spec (phforce derive)"
+        )
+    return lib, ptr
+
+
 def _ptr(a: np.ndarray) -> ctypes._Pointer:
     return a.ctypes.data_as(_DP)
 
@@ -124,17 +142,8 @@ class CController:
         if mode not in ("robust", "standard"):
             raise PhforceError(f"unknown controller mode {mode!r} (robust or standard)")
         self.lib_path = Path(lib_path)
-        self.lib = ctypes.CDLL(str(lib_path))
-        get_model = getattr(self.lib, f"{robot}_model")
-        get_model.restype = ctypes.POINTER(_Model)
-        self._model_ptr = get_model()
+        self.lib, self._model_ptr = load_model(self.lib_path, robot)
         model = self._model_ptr.contents
-        if model.abi_version != PHF_ABI_VERSION:  # checked before any other field is read
-            raise PhforceError(
-                f"{self.lib_path.name}: the model '{robot}' was generated for runtime ABI "
-                f"{model.abi_version}, this phforce reads ABI {PHF_ABI_VERSION} (PHF_ABI_VERSION):"
-                " rebuild the library from the spec (phforce derive)"
-            )
         self.robot = model.name.decode()
         self.n, self.m, self.n_params = model.n, model.m, model.n_params
         self.period_s = model.period_s

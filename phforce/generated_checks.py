@@ -54,12 +54,12 @@ def _item(name: str, compiled: list, expected: list) -> dict[str, object]:
     return {"name": name, "compiled": compiled, "spec": expected, "passed": bool(ok)}
 
 
-def descriptor_items(spec: RobotSpec, ctrl: CController) -> list[dict[str, object]]:
-    """The descriptor's values (read from the compiled model) against the spec's."""
+def descriptor_items(spec: RobotSpec, model: Any) -> list[dict[str, object]]:
+    """The values of the compiled ``model`` descriptor (phf_model, read in place) against the
+    spec's."""
     from phforce.cestimators import _Config
     from phforce.estimators import KINDS
 
-    model = ctrl.descriptor
     n, m = spec.n, spec.m
     sf, mo, es = spec.safety, spec.monitor, spec.estimator
     if sf is None or mo is None or es is None:
@@ -277,11 +277,24 @@ def guard_condition(spec: RobotSpec, lib: Path, q: np.ndarray) -> np.ndarray:
     return out
 
 
-def run_generated_checks(spec: RobotSpec, lib: Path, samples: int, seed: int) -> dict:
-    """The ``generated`` section's JSON: the descriptor items, one entry per compared function
-    (worst relative error per output, the margin against the per-state tolerance, passed) and
-    ``failed``: the names of the descriptor items and functions that failed."""
-    from phforce.binding import CController
+def _guard_entry(
+    functions: dict[str, dict], cond_c: np.ndarray, bt: BatchTerms, tol: np.ndarray
+) -> None:
+    """Add the guard's cond_2(J) to the ``jacobian`` entry."""
+    k = len(cond_c)
+    sv = np.linalg.svd(bt.J[:k], compute_uv=False)
+    cond_r = sv[:, 0] / sv[:, -1]
+    err = np.abs(cond_c - cond_r) / cond_r
+    ratio = np.where(np.isfinite(err), err / tol[:k], np.inf)
+    functions["jacobian"]["outputs"]["cond_J (phf_step guard)"] = float(
+        np.max(np.where(np.isfinite(err), err, np.inf))
+    )
+    functions["jacobian"]["margin"] = max(functions["jacobian"]["margin"], float(np.max(ratio)))
+
+
+def compare_functions(spec: RobotSpec, lib: Path, samples: int, seed: int) -> dict[str, dict]:
+    """Per compared function: the worst relative error of each output over the states, the
+    margin against the per-state tolerance and whether it passed."""
     from phforce.proofcheck import SCALED_TOLERANCES, reference_batch, sample_batch
     from phforce.proofcheck import _mv as mv
     from phforce.reference import Reference
@@ -304,24 +317,36 @@ def run_generated_checks(spec: RobotSpec, lib: Path, samples: int, seed: int) ->
         )
         entry["outputs"][output] = float(np.max(np.where(np.isfinite(err), err, np.inf)))
         entry["margin"] = max(entry["margin"], float(np.max(ratio)))
-    k = min(GUARD_SAMPLES, len(states))
-    cond_c = guard_condition(spec, lib, states.q[:k])
-    sv = np.linalg.svd(bt.J[:k], compute_uv=False)
-    cond_r = sv[:, 0] / sv[:, -1]
-    err = np.abs(cond_c - cond_r) / cond_r
-    ratio = np.where(np.isfinite(err), err / tol[:k], np.inf)
-    functions["jacobian"]["outputs"]["cond_J (phf_step guard)"] = float(
-        np.max(np.where(np.isfinite(err), err, np.inf))
-    )
-    functions["jacobian"]["margin"] = max(functions["jacobian"]["margin"], float(np.max(ratio)))
+    cond_c = guard_condition(spec, lib, states.q[: min(GUARD_SAMPLES, len(states))])
+    _guard_entry(functions, cond_c, bt, tol)
     for entry in functions.values():
         entry["passed"] = bool(entry["margin"] <= 1.0)
-    items = descriptor_items(spec, CController(lib, spec.name, "robust"))
+    return functions
+
+
+def run_generated_checks(spec: RobotSpec, lib: Path, samples: int, seed: int) -> dict:
+    """The ``generated`` section's JSON: the descriptor items, one entry per compared function
+    (worst relative error per output, the margin against the per-state tolerance, passed) and
+    ``failed``: the names of the descriptor items and functions that failed. The descriptor is
+    read before any controller exists; when phf_init refuses it (a limit out of range) the
+    functions are not compared and ``phf_init`` is among the failures."""
+    from phforce.binding import load_model
+
+    _lib, model_ptr = load_model(lib, spec.name)
+    items = descriptor_items(spec, model_ptr.contents)
     failed = [f"descriptor:{it['name']}" for it in items if not it["passed"]]
-    failed += [fn for fn, e in functions.items() if not e["passed"]]
+    try:
+        functions = compare_functions(spec, lib, samples, seed)
+    except PhforceError as exc:
+        functions, error = {}, str(exc)
+        failed.append("phf_init")
+    else:
+        error = None
+        failed += [fn for fn, e in functions.items() if not e["passed"]]
     return {
-        "samples": len(states),
+        "samples": min(samples, GENERATED_SAMPLES),
         "descriptor": items,
         "functions": functions,
+        "error": error,
         "failed": failed,
     }
