@@ -516,6 +516,24 @@ def _ms(x: float | None) -> str:
 
 def print_summary(doc: dict, console: Console) -> None:
     """The report's tables on the console."""
+    gen = doc.get("generated")
+    if gen:
+        bad = [it for it in gen["descriptor"] if not it["passed"]]
+        t = Table(title=f"generated C against the reference ({gen['samples']} states)")
+        for col in ("function", "outputs (worst relative error)", "margin", ""):
+            t.add_column(col, justify="right" if col == "margin" else "left")
+        for fn, e in gen["functions"].items():
+            outs = ", ".join(f"{k} {_g(v)}" for k, v in e["outputs"].items())
+            ok = "[green]ok[/green]" if e["passed"] else "[red]FAIL[/red]"
+            t.add_row(fn, outs, _g(e["margin"]), ok)
+        console.print(t)
+        if gen.get("error"):
+            console.print(f"[red]generated C: functions not compared[/red]: {gen['error']}")
+        console.print(
+            f"descriptor: {len(gen['descriptor']) - len(bad)} of {len(gen['descriptor'])} values "
+            "equal the spec"
+            + "".join(f"; [red]{it['name']}[/red] {it['compiled']} != {it['spec']}" for it in bad)
+        )
     if "checks" in doc:
         t = Table(title=f"proof checks on {doc['samples']} states (compiled C vs reference)")
         cols = ("check", "eq", "worst", "median", "tol", "c", "margin", "state", "cond(A)", "")
@@ -656,6 +674,29 @@ def markdown_report(doc: dict) -> str:
         "- versions: " + ", ".join(f"{k} {v}" for k, v in doc["versions"].items()),
         "",
     ]
+    gen = doc.get("generated")
+    if gen:
+        L += [
+            "## Generated C",
+            "",
+            f"The descriptor's values against the spec, and every function the generated C "
+            f"exports against the reference on {gen['samples']} states (tolerance per state: "
+            "c_vs_numpy's).",
+            "",
+            "| function | outputs (worst relative error) | margin | |",
+            "|---|---|---:|---|",
+        ]
+        for fn, e in gen["functions"].items():
+            outs = ", ".join(f"{k} {_g(v)}" for k, v in e["outputs"].items())
+            L.append(f"| `{fn}` | {_cell(outs)} | {_g(e['margin'])} | "
+                     f"{'ok' if e['passed'] else '**FAIL**'} |")  # fmt: skip
+        if gen.get("error"):
+            L += ["", f"Functions not compared: {_cell(gen['error'])}."]
+        L += ["", "| descriptor value | compiled | spec | |", "|---|---|---|---|"]
+        for it in gen["descriptor"]:
+            L.append(f"| `{it['name']}` | {_cell(it['compiled'])} | {_cell(it['spec'])} | "
+                     f"{'ok' if it['passed'] else '**FAIL**'} |")  # fmt: skip
+        L.append("")
     if "checks" in doc:
         L += [
             "## Identities of the proof (compiled C)",
