@@ -1,12 +1,17 @@
 """A thin ctypes binding of the compiled controller (generated robot + C runtime, phforce.h).
 
 The binding allocates the controller object and its work buffer once; each call passes NumPy
-buffers straight to C.
+buffers straight to C. Libraries are loaded by content (:func:`load_library`): a library
+rebuilt at the same path in one process is the new one, not the one loaded before.
 """
 
 from __future__ import annotations
 
+import atexit
 import ctypes
+import hashlib
+import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -113,11 +118,49 @@ class _Model(ctypes.Structure):
     ]
 
 
+#: The libraries this process loaded, by the SHA-256 of their content.
+_LOADED: dict[str, ctypes.CDLL] = {}
+#: The folder of their content-addressed copies (removed when the process exits).
+_COPIES: list[Path] = []
+
+
+def _copies_dir() -> Path:
+    if not _COPIES:
+        path = Path(tempfile.mkdtemp(prefix="phforce-libs-"))
+        atexit.register(shutil.rmtree, path, True)
+        _COPIES.append(path)
+    return _COPIES[0]
+
+
+def load_library(lib_path: Path) -> ctypes.CDLL:
+    """The shared library at ``lib_path``, loaded by its content.
+
+    The dynamic loader hands back the library it already loaded under a path, even when the
+    file there was replaced since (a rebuild). So the file is read, its SHA-256 computed, and a
+    copy named by that digest (in a private temporary folder) is what is loaded: the same
+    content shares one handle, new content at the same path is loaded anew."""
+    try:
+        data = Path(lib_path).read_bytes()
+    except OSError as exc:
+        raise OSError(f"{lib_path}: {exc.strerror}") from None
+    key = hashlib.sha256(data).hexdigest()
+    lib = _LOADED.get(key)
+    if lib is None:
+        copy = _copies_dir() / f"{key[:32]}-{Path(lib_path).name}"
+        if not copy.is_file():
+            tmp = copy.with_name(copy.name + ".part")
+            tmp.write_bytes(data)
+            tmp.replace(copy)
+        lib = ctypes.CDLL(str(copy))
+        _LOADED[key] = lib
+    return lib
+
+
 def load_model(lib_path: Path, robot: str) -> tuple[ctypes.CDLL, ctypes._Pointer]:
     """The library at ``lib_path`` and a pointer to its model descriptor ``<robot>_model()``
     (``phf_model``), without a controller; PhforceError when the descriptor's ABI version is not
     the one this binding reads (checked before any other field is read)."""
-    lib = ctypes.CDLL(str(lib_path))
+    lib = load_library(lib_path)
     get_model = getattr(lib, f"{robot}_model")
     get_model.restype = ctypes.POINTER(_Model)
     ptr = get_model()

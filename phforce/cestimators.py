@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from phforce.binding import load_library
 from phforce.errors import PhforceError
 from phforce.estimators import KINDS, EstimatorConfig
 
@@ -85,7 +86,7 @@ class CEstimator:
     """A runtime estimator in a compiled library that contains runtime/src/estimators.c."""
 
     def __init__(self, lib_path: Path, cfg: EstimatorConfig) -> None:
-        self.lib = ctypes.CDLL(str(lib_path))
+        self.lib = load_library(lib_path)
         self.lib.phf_estimator_init.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
         self.lib.phf_estimator_update.argtypes = [
             ctypes.c_void_p,

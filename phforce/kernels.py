@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from phforce.binding import load_library
 from phforce.errors import PhforceError
 from phforce.spec import RobotSpec
 
@@ -54,7 +55,7 @@ class KernelsHandle:
     """A kernels-path robot's descriptor in a compiled library, and direct runtime calls."""
 
     def __init__(self, lib_path: Path, robot: str) -> None:
-        self.lib = ctypes.CDLL(str(lib_path))
+        self.lib = load_library(lib_path)
         try:
             get = getattr(self.lib, f"{robot}_kernels")
         except AttributeError:
