@@ -238,7 +238,8 @@ size_t phf_work_size(const phf_model *model);
  * empty estimator. `work` (phf_work_size(model) bytes, double-aligned) must outlive `c`.
  * PHF_ERR_ABI when model->abi_version is not PHF_ABI_VERSION (checked before any other field).
  * On a failure (PHF_ERR_ABI, PHF_ERR_ARG, PHF_ERR_WORK) `c` is left with no model: every later
- * call on it returns PHF_ERR_ARG (phf_step() writes tau = 0) until an init succeeds.
+ * call on it returns PHF_ERR_ARG (phf_step() writes nothing to tau: without a model n is
+ * unknown), the accessors return NULL and phf_cond_J() 0, until an init succeeds.
  */
 int phf_init(phf_controller *c, const phf_model *model, phf_mode mode, void *work,
              size_t work_bytes);
@@ -263,7 +264,8 @@ int phf_set_fdot_cutoff(phf_controller *c, double cutoff_hz);
  */
 int phf_set_estimator(phf_controller *c, const phf_estimator_config *cfg);
 
-/** The controller's estimator (config, S, eta, the last estimate); NULL for a null controller. */
+/** The controller's estimator (config, S, eta, the last estimate); NULL for a null controller
+ * or one without a model (a failed init). */
 const phf_estimator *phf_get_estimator(const phf_controller *c);
 
 /**
@@ -272,7 +274,7 @@ const phf_estimator *phf_get_estimator(const phf_controller *c);
  */
 int phf_set_limits(phf_controller *c, const phf_limits *limits);
 
-/** The limits phf_step() applies (NULL for a null controller). */
+/** The limits phf_step() applies (NULL for a null controller or one without a model). */
 const phf_limits *phf_get_limits(const phf_controller *c);
 
 /** Reset sigma, the estimator (to its configuration's initial state) and the previous torque. */
@@ -313,10 +315,11 @@ int phf_law_standard(phf_controller *c, const double *q, const double *qdot, con
 int phf_terms(phf_controller *c, const double *q, const double *qdot, double *x, double *J,
               double *M, double *T, double *pi, double *C_skew, double *C_sym);
 
-/** The integral state sigma (m entries). */
+/** The integral state sigma (m entries); NULL for a null controller or one without a model. */
 const double *phf_sigma(const phf_controller *c);
 
-/** The current force-rate estimate (m entries). */
+/** The current force-rate estimate (m entries); NULL for a null controller or one without a
+ * model. */
 const double *phf_fdot(const phf_controller *c);
 
 /** cond_2(J) at the last phf_step()'s q (0 before the first step; +INFINITY when singular).

@@ -167,7 +167,7 @@ int phf_set_limits(phf_controller *c, const phf_limits *limits) {
 }
 
 const phf_limits *phf_get_limits(const phf_controller *c) {
-    return c == NULL ? NULL : &c->limits;
+    return c == NULL || c->model == NULL ? NULL : &c->limits;
 }
 
 int phf_set_params(phf_controller *c, const double *params) {
@@ -201,7 +201,7 @@ int phf_set_estimator(phf_controller *c, const phf_estimator_config *cfg) {
 }
 
 const phf_estimator *phf_get_estimator(const phf_controller *c) {
-    return c == NULL ? NULL : &c->est;
+    return c == NULL || c->model == NULL ? NULL : &c->est;
 }
 
 int phf_reset(phf_controller *c) {
@@ -429,8 +429,12 @@ int phf_terms(phf_controller *c, const double *q, const double *qdot, double *x,
     return PHF_OK;
 }
 
-const double *phf_sigma(const phf_controller *c) { return c == NULL ? NULL : c->sigma; }
+const double *phf_sigma(const phf_controller *c) {
+    return c == NULL || c->model == NULL ? NULL : c->sigma;
+}
 
-const double *phf_fdot(const phf_controller *c) { return c == NULL ? NULL : c->est.fdot; }
+const double *phf_fdot(const phf_controller *c) {
+    return c == NULL || c->model == NULL ? NULL : c->est.fdot;
+}
 
 double phf_cond_J(const phf_controller *c) { return c == NULL ? 0.0 : c->cond_J; }
