@@ -72,7 +72,9 @@ class Controller(CController):
         cls, robot: str, mode: str = "robust", out_dir: str | Path | None = None
     ) -> Controller:
         """The controller of a shipped robot, compiled from its checked-in generated C into
-        ``out_dir`` (default ``phforce-out/shipped/<robot>``; reused while current)."""
+        ``out_dir`` (default ``phforce-out/shipped/<robot>``; reused while current). The
+        generated C must match its manifest and the robot's spec (IntegrityError otherwise)."""
+        from phforce.codegen.manifest import check_generated
         from phforce.paths import generated_dir
         from phforce.pipeline import cached_compile
         from phforce.spec import shipped_robots
@@ -83,9 +85,11 @@ class Controller(CController):
                 "use Controller.from_spec for a spec file"
             )
         out = Path(out_dir) if out_dir is not None else Path("phforce-out") / "shipped" / robot
+        spec = load_spec(robot)
+        check_generated(generated_dir() / robot, spec.digest(), robot=robot)
         lib = cached_compile(generated_dir() / robot, out / f"lib{robot}.so")
         ctrl = cls(lib, robot, mode)
-        ctrl.spec = load_spec(robot)
+        ctrl.spec = spec
         return ctrl
 
     @classmethod

@@ -115,3 +115,24 @@ def test_a_crafted_manifest_cannot_name_a_file_outside_the_folder(tmp_path):
     manifest.write_text(json.dumps(doc))
     with pytest.raises(IntegrityError, match="'../outside.c' is not a plain file name"):
         check_generated(gen)
+
+
+def test_controller_shipped_refuses_a_stale_checked_in_folder(tmp_path, monkeypatch):
+    """A coherent folder (stamps, manifest and digests agree) emitted for another spec digest."""
+    import phforce
+    import phforce.paths
+
+    gen = copy_generated(tmp_path)
+    manifest = json.loads((gen / "manifest.json").read_text())
+    old, new = manifest["spec_sha256"], "1" * 64
+    for name in manifest["files"]:
+        path = gen / name
+        path.write_text(path.read_text().replace(old, new))
+        manifest["sha256"][name] = sha256_hex(path.read_bytes())
+    manifest["spec_sha256"] = new
+    (gen / "manifest.json").write_text(json.dumps(manifest))
+    check_generated(gen)  # coherent in itself
+    monkeypatch.setattr(phforce.paths, "generated_dir", lambda: gen.parent)
+    with pytest.raises(IntegrityError, match="stale: .*phforce regenerate planar_elbow"):
+        phforce.Controller.shipped("planar_elbow", out_dir=tmp_path / "o")
+    assert not (tmp_path / "o").exists()
