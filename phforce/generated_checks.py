@@ -47,11 +47,36 @@ GUARD_SAMPLES = 32
 
 
 def _item(name: str, compiled: list, expected: list) -> dict[str, object]:
-    """One descriptor value: compiled and expected, passed when equal entry by entry."""
+    """One descriptor value: compiled and expected, passed when equal entry by entry (an entry
+    behind a NULL pointer is None)."""
+    compiled = [v if isinstance(v, int | float | str) else None for v in compiled]
     ok = len(compiled) == len(expected) and all(
         a == b for a, b in zip(compiled, expected, strict=False)
     )
     return {"name": name, "compiled": compiled, "spec": expected, "passed": bool(ok)}
+
+
+class _Null:
+    """What a NULL descriptor pointer reads as: every field None, every array empty."""
+
+    def __getattr__(self, name: str) -> _NullField:
+        return _NullField()
+
+
+class _NullField:
+    """A field behind a NULL pointer: None as a value, empty as an array."""
+
+    def __getitem__(self, index: object) -> list:
+        return []
+
+    def __eq__(self, other: object) -> bool:
+        return False
+
+    def __hash__(self) -> int:
+        return 0
+
+    def __repr__(self) -> str:
+        return "None"
 
 
 def descriptor_items(spec: RobotSpec, model: Any) -> list[dict[str, object]]:
@@ -65,10 +90,15 @@ def descriptor_items(spec: RobotSpec, model: Any) -> list[dict[str, object]]:
     if sf is None or mo is None or es is None:
         raise PhforceError(f"spec {spec.name} was not loaded with load_spec")
     params = spec.params_vector()
-    got = list(model.default_params[: model.n_params]) if model.n_params == len(params) else []
-    lim = model.limits.contents
-    mon = model.monitor.contents
-    est = _Config.from_address(model.estimator)
+    got = (
+        list(model.default_params[: model.n_params])
+        if model.default_params and model.n_params == len(params)
+        else []
+    )
+    # a NULL pointer reads as no values: its items fail instead of the read crashing
+    lim = model.limits.contents if model.limits else _Null()
+    mon = model.monitor.contents if model.monitor else _Null()
+    est = _Config.from_address(model.estimator) if model.estimator else _Null()
     g = {"kf": 0, "ks": 1, "kpi": 2, "ksigma": 3}
     items = [
         _item("name", [model.name.decode()], [spec.name]),
@@ -91,7 +121,7 @@ def descriptor_items(spec: RobotSpec, model: Any) -> list[dict[str, object]]:
         _item("monitor.tol_rel", [mon.tol_rel], [mo.tol_rel]),
         _item(
             "servo.fdot_estimator",
-            [KINDS[est.kind] if 0 <= est.kind < len(KINDS) else est.kind, est.m],
+            [KINDS[est.kind] if est.kind in range(len(KINDS)) else est.kind, est.m],
             [es.kind, m],
         ),
         _item("servo.fdot_estimator.cutoff_hz", [est.cutoff_hz], [es.cutoff_hz]),

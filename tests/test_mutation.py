@@ -190,3 +190,21 @@ def test_a_single_token_edit_is_caught(base, tmp_path, capsys, name, fname, edit
     code, doc = _verify(gen, tmp_path / "out")
     assert code == 1, name
     assert doc is not None and f"generated:{caught_by}" in doc["failed"], doc and doc["failed"]
+
+
+def test_a_null_pointer_in_the_descriptor_fails_its_items(spec, lib):
+    """A descriptor whose limits or estimator pointer is NULL (hand-written C) fails those items
+    instead of crashing the read."""
+    from phforce.binding import _Model, load_model
+    from phforce.generated_checks import descriptor_items
+
+    _, ptr = load_model(lib, ROBOT)
+    assert all(it["passed"] for it in descriptor_items(spec, ptr.contents))
+    model = _Model.from_buffer_copy(ptr.contents)
+    model.limits, model.estimator = None, None
+    items = descriptor_items(spec, model)
+    failed = {it["name"] for it in items if not it["passed"]}
+    assert {"safety.tau_max", "safety.cond_J_max", "servo.fdot_estimator",
+            "servo.fdot_estimator.cutoff_hz"} <= failed  # fmt: skip
+    assert not any(n.startswith(("gains.", "monitor.")) for n in failed)
+    json.dumps(items)
