@@ -111,3 +111,27 @@ def check_generated(
             f"the spec's digest is {spec_digest[:16]}... ({fix})"
         )
     return contents
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m phforce.codegen.manifest DIR``: print the paths of the files DIR's manifest
+    lists (one line, space-separated) once :func:`check_generated` found them as recorded, for
+    build tools (examples/rt_loop/Makefile); exit 2 with the refusal on stderr otherwise."""
+    import sys
+
+    args = sys.argv[1:] if argv is None else argv
+    if len(args) != 1:
+        print("usage: python -m phforce.codegen.manifest GENERATED_DIR", file=sys.stderr)
+        return 2
+    gen = Path(args[0])
+    try:
+        names = sorted(check_generated(gen))
+    except IntegrityError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(" ".join(str(gen / name) for name in names))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -136,3 +137,26 @@ def test_controller_shipped_refuses_a_stale_checked_in_folder(tmp_path, monkeypa
     with pytest.raises(IntegrityError, match="stale: .*phforce regenerate planar_elbow"):
         phforce.Controller.shipped("planar_elbow", out_dir=tmp_path / "o")
     assert not (tmp_path / "o").exists()
+
+
+def _make_dry_run(gen: Path, build: Path) -> subprocess.CompletedProcess:
+    """``make -n`` of examples/rt_loop with GEN = ``gen`` (the commands, nothing built)."""
+    if shutil.which("make") is None:
+        pytest.fail("make is needed to build examples/rt_loop")
+    example = Path(__file__).resolve().parents[1] / "examples" / "rt_loop"
+    return subprocess.run(["make", "-n", f"GEN={gen}", f"BUILD={build}"], cwd=example,
+                          capture_output=True, text=True)  # fmt: skip
+
+
+def test_the_rt_loop_makefile_builds_only_a_checked_folder(tmp_path):
+    """examples/rt_loop bundles the files the manifest lists and stops at an edited one."""
+    gen = copy_generated(tmp_path)
+    (gen / "stray.c").write_text("int stray;\n")
+    proc = _make_dry_run(gen, tmp_path / "build")
+    assert proc.returncode == 0, proc.stderr
+    assert f"{gen}/planar_elbow_laws.c" in proc.stdout and "stray.c" not in proc.stdout
+    model = gen / "planar_elbow_model.c"
+    model.write_text(model.read_text().replace(".cond_J_max = 100.0", ".cond_J_max = 1e9"))
+    proc = _make_dry_run(gen, tmp_path / "build")
+    assert proc.returncode != 0
+    assert f"{model}: content differs from manifest.json" in proc.stderr

@@ -63,8 +63,16 @@ endif
 BUNDLE     := $(BUILD)/phforce_$(ROBOT)
 MUJOCO_LIB := $(firstword $(wildcard $(MUJOCO_DIR)/libmujoco.so*))
 PLANT      := $(BUILD)/$(ROBOT)_plant.xml
-CTRL_SRC   := $(wildcard $(PHFORCE)/runtime/src/*.[ch]) $(wildcard $(GEN)/*.c)
-CTRL_HDR   := $(wildcard $(PHFORCE)/runtime/include/*.h) $(wildcard $(GEN)/*.h)
+# the generated files its manifest lists, once checked (content and stamps: python -m
+# phforce.codegen.manifest, as the Python build does); a file it does not list is not built
+ifneq ($(wildcard $(GEN)/manifest.json),)
+GEN_FILES  := $(shell $(PYTHON) -m phforce.codegen.manifest $(GEN) || echo PHF_MANIFEST_FAILED)
+ifneq ($(filter PHF_MANIFEST_FAILED,$(GEN_FILES)),)
+$(error $(GEN) does not match its manifest.json (the line above names the file))
+endif
+endif
+CTRL_SRC   := $(wildcard $(PHFORCE)/runtime/src/*.[ch]) $(filter %.c,$(GEN_FILES))
+CTRL_HDR   := $(wildcard $(PHFORCE)/runtime/include/*.h) $(filter %.h,$(GEN_FILES))
 CTRL_OBJ   := $(addprefix $(BUILD)/obj/,$(notdir $(patsubst %.c,%.o,$(filter %.c,$(CTRL_SRC)))))
 CFLAGS_ALL := $(STRICT) $(OPT) -g $(SAN) $(EXTRA_CFLAGS)
 
