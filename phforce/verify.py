@@ -2,6 +2,11 @@
 
 Sections (each can be skipped):
 
+* ``generated``: the compiled descriptor's gains, targets, period, limits, monitor and estimator
+  settings against the spec, and every function the generated C exports (the ``jacobian`` kernel
+  and the singularity guard it feeds, the model terms, both laws, the online energy, eq 40's
+  torque terms) against the NumPy/Pinocchio reference on a few hundred states
+  (:mod:`phforce.generated_checks`);
 * ``checks``: on N sampled states (:func:`phforce.proofcheck.sample_batch`) every identity of the
   proof, evaluated on the compiled C with the NumPy/Pinocchio reference as the independent side
   (:data:`phforce.proofcheck.VERIFY_TOLERANCES`, the residual checks' tolerances scaled per
@@ -20,7 +25,8 @@ Sections (each can be skipped):
 * ``envelope``: the robustness sweep (:mod:`phforce.envelope`: stiffness, noise, delay, d, push
   and damping) with ``phf_step`` as shipped and the law alone, as a table and a plot.
 
-The verdict fails when a check exceeds its tolerance, a SymPy identity is not proven, the robust
+The verdict fails when a descriptor value differs from the spec, a generated function from the
+reference, a check exceeds its tolerance, a SymPy identity is not proven, the robust
 law's energy does not decrease at the spec's own servo period, or a case that is stable (the
 sampled-data study) or converges (the envelope) with the law alone is not with the limits on.
 The result is one JSON document (schema in README.md, "phforce verify") and optionally a Markdown
@@ -48,7 +54,7 @@ from phforce.schema import versioned
 from phforce.spec import RobotSpec
 
 SCHEMA = "phforce-verify/1"
-SECTIONS = ("checks", "casadi", "symbolic", "audit", "discrete", "envelope")
+SECTIONS = ("generated", "checks", "casadi", "symbolic", "audit", "discrete", "envelope")
 #: From this many states on (and with more than one worker) the checks run on a process pool.
 PARALLEL_MIN_SAMPLES = 20_000
 #: States of the audit when the checks ran on a process pool (the first of the same sample).
@@ -63,6 +69,7 @@ class VerifyOptions:
     seed: int = 0
     skip: frozenset[str] = field(default_factory=frozenset)
     lib: Path | None = None
+    generated: Path | None = None
     out_dir: Path | None = None
     workers: int = 2
     executor: str = "process"
@@ -92,12 +99,26 @@ def default_out_dir(spec: RobotSpec, opts: VerifyOptions) -> Path:
     return opts.out_dir if opts.out_dir is not None else Path("phforce-out") / "verify" / spec.name
 
 
+def is_shipped(spec: RobotSpec) -> bool:
+    """Whether ``spec`` is the spec file of the shipped robot of its name."""
+    from phforce.spec import ROBOTS_DIR
+
+    own = ROBOTS_DIR / spec.name / f"{spec.name}.toml"
+    return own.is_file() and own.resolve() == Path(spec.path).resolve()
+
+
 def resolve_library(spec: RobotSpec, opts: VerifyOptions, log: Callable[[str], None]) -> dict:
-    """The compiled controller to verify: ``--lib``; else the checked-in generated/<robot>
-    compiled (when its manifest's spec hash matches the spec); else built from the spec. Both
-    reuse the library already in the output folder while it is current (pipeline.cached_compile,
-    pipeline.cached_build)."""
+    """The compiled controller to verify: ``--lib``; else ``--generated DIR`` compiled; else the
+    checked-in generated/<robot> compiled (the shipped robot's spec, or a spec whose digest its
+    manifest records); else built from the spec. A generated folder must match its manifest and
+    be stamped with the spec's digest (IntegrityError naming the file otherwise). Every path
+    reuses the library already in the output folder while it is current
+    (pipeline.cached_compile, pipeline.cached_build)."""
+    from phforce.codegen.manifest import MANIFEST_NAME, check_generated, read_manifest
+
     out = default_out_dir(spec, opts)
+    if opts.lib is not None and opts.generated is not None:
+        raise PhforceError("--lib and --generated: give one of them")
     if opts.lib is not None:
         lib = Path(opts.lib)
         if not lib.is_file():
@@ -106,9 +127,18 @@ def resolve_library(spec: RobotSpec, opts: VerifyOptions, log: Callable[[str], N
     from phforce.paths import generated_dir
     from phforce.pipeline import cached_build, cached_compile
 
+    if opts.generated is not None:
+        gen = Path(opts.generated)
+        if not gen.is_dir():
+            raise PhforceError(f"--generated {gen}: no such folder")
+        check_generated(gen, spec.digest())
+        lib = cached_compile(gen, out / f"lib{spec.name}.so", log)
+        return {"path": str(lib.resolve()), "source": f"{gen} (given, --generated)"}
     gen = generated_dir() / spec.name
-    manifest = gen / "manifest.json"
-    if manifest.is_file() and json.loads(manifest.read_text()).get("spec_sha256") == spec.digest():
+    if (gen / MANIFEST_NAME).is_file() and (
+        is_shipped(spec) or read_manifest(gen).get("spec_sha256") == spec.digest()
+    ):
+        check_generated(gen, spec.digest(), robot=spec.name)
         lib = cached_compile(gen, out / f"lib{spec.name}.so", log)
         return {"path": str(lib.resolve()), "source": f"generated/{spec.name} (checked in)"}
     build = cached_build(spec, out, log)
@@ -337,7 +367,8 @@ def _versions() -> dict[str, str]:
 
 def verdict(doc: dict) -> list[str]:
     """The names of everything that failed (empty when verify passes)."""
-    failed = [k for k, c in doc.get("checks", {}).items() if not c["passed"]]
+    failed = [f"generated:{k}" for k in doc.get("generated", {}).get("failed", [])]
+    failed += [k for k, c in doc.get("checks", {}).items() if not c["passed"]]
     sym = doc.get("symbolic", {})
     for r in sym.get("results", []):
         if not r["proven"]:
@@ -387,6 +418,18 @@ def run_verify(spec: RobotSpec, opts: VerifyOptions, console: Console) -> dict:
         "sections": [s for s in SECTIONS if opts.runs(s)],
         "versions": _versions(),
     }
+    if opts.runs("generated"):
+        from phforce.generated_checks import run_generated_checks
+
+        t0 = time.perf_counter()
+        with console.status("generated C: the descriptor and every function"):
+            doc["generated"] = run_generated_checks(spec, lib, opts.samples, opts.seed)
+        timing["generated"] = time.perf_counter() - t0
+        log(
+            f"generated C: {len(doc['generated']['descriptor'])} descriptor values and "
+            f"{len(doc['generated']['functions'])} functions on {doc['generated']['samples']} "
+            "states checked"
+        )
     ev = None
     if opts.runs("checks") or opts.runs("audit"):
         t0 = time.perf_counter()
@@ -473,6 +516,24 @@ def _ms(x: float | None) -> str:
 
 def print_summary(doc: dict, console: Console) -> None:
     """The report's tables on the console."""
+    gen = doc.get("generated")
+    if gen:
+        bad = [it for it in gen["descriptor"] if not it["passed"]]
+        t = Table(title=f"generated C against the reference ({gen['samples']} states)")
+        for col in ("function", "outputs (worst relative error)", "margin", ""):
+            t.add_column(col, justify="right" if col == "margin" else "left")
+        for fn, e in gen["functions"].items():
+            outs = ", ".join(f"{k} {_g(v)}" for k, v in e["outputs"].items())
+            ok = "[green]ok[/green]" if e["passed"] else "[red]FAIL[/red]"
+            t.add_row(fn, outs, _g(e["margin"]), ok)
+        console.print(t)
+        if gen.get("error"):
+            console.print(f"[red]generated C: functions not compared[/red]: {gen['error']}")
+        console.print(
+            f"descriptor: {len(gen['descriptor']) - len(bad)} of {len(gen['descriptor'])} values "
+            "equal the spec"
+            + "".join(f"; [red]{it['name']}[/red] {it['compiled']} != {it['spec']}" for it in bad)
+        )
     if "checks" in doc:
         t = Table(title=f"proof checks on {doc['samples']} states (compiled C vs reference)")
         cols = ("check", "eq", "worst", "median", "tol", "c", "margin", "state", "cond(A)", "")
@@ -613,6 +674,29 @@ def markdown_report(doc: dict) -> str:
         "- versions: " + ", ".join(f"{k} {v}" for k, v in doc["versions"].items()),
         "",
     ]
+    gen = doc.get("generated")
+    if gen:
+        L += [
+            "## Generated C",
+            "",
+            f"The descriptor's values against the spec, and every function the generated C "
+            f"exports against the reference on {gen['samples']} states (tolerance per state: "
+            "c_vs_numpy's).",
+            "",
+            "| function | outputs (worst relative error) | margin | |",
+            "|---|---|---:|---|",
+        ]
+        for fn, e in gen["functions"].items():
+            outs = ", ".join(f"{k} {_g(v)}" for k, v in e["outputs"].items())
+            L.append(f"| `{fn}` | {_cell(outs)} | {_g(e['margin'])} | "
+                     f"{'ok' if e['passed'] else '**FAIL**'} |")  # fmt: skip
+        if gen.get("error"):
+            L += ["", f"Functions not compared: {_cell(gen['error'])}."]
+        L += ["", "| descriptor value | compiled | spec | |", "|---|---|---|---|"]
+        for it in gen["descriptor"]:
+            L.append(f"| `{it['name']}` | {_cell(it['compiled'])} | {_cell(it['spec'])} | "
+                     f"{'ok' if it['passed'] else '**FAIL**'} |")  # fmt: skip
+        L.append("")
     if "checks" in doc:
         L += [
             "## Identities of the proof (compiled C)",
