@@ -2,7 +2,7 @@
 
 A spec names a URDF, the joints used, the base and end-effector frames, the task coordinates, the
 joint damping B, the gains and targets of the controller, the servo period and, for simulation,
-the elastic environment and the calibration error. See README.md, "The spec format".
+the elastic environment and the calibration error. See docs/spec.md.
 
 Validation is done in two stages: :func:`load_spec` checks the file itself (types, ranges, unknown
 keys) and :func:`check_against_urdf` checks the names it uses against the URDF. Every failure is a
@@ -247,7 +247,7 @@ class SimulationSpec:
 
 #: Force-rate estimators of ``[servo] fdot_estimator`` (runtime phf_estimator_kind order).
 ESTIMATOR_KINDS = ("secant", "broyden", "gradient")
-#: Defaults of the estimator parameters (README, "Force-rate estimators"): the paper's Broyden
+#: Defaults of the estimator parameters (docs/estimators.md): the paper's Broyden
 #: gain Gamma = 0.2 (eq 47); regularisation lengths sized for 0.05 N force noise at a 4 ms period.
 #: The runtime's PHF_DEFAULT_FDOT_* (phforce.h) and phforce.estimators.EstimatorConfig's defaults
 #: are the same values.
@@ -277,7 +277,7 @@ class EstimatorSpec:
     eta0: tuple[float, ...]
 
 
-#: Defaults of the [safety] table (README, "Embedding in a real-time loop").
+#: Defaults of the [safety] table (docs/c-api.md).
 DEFAULT_COND_J_MAX = 1.0e3
 DEFAULT_FORCE_RANGE_N = 1.0e3
 #: tau_rate_max defaults to +inf: no torque-rate limit. A rate limit is a lag the passivity
@@ -560,7 +560,7 @@ def _safety(
     m: int,
     where: str,
 ) -> SafetySpec:
-    """The [safety] table with its documented defaults (README, "Embedding in a real-time loop")."""
+    """The [safety] table with its documented defaults (docs/c-api.md)."""
     n = len(joints)
     cond = float(s.get("cond_J_max", DEFAULT_COND_J_MAX))
     if not (math.isfinite(cond) and cond > 1.0):
@@ -842,7 +842,7 @@ def load_spec(spec: str | Path) -> RobotSpec:
                 f"{n} joints for {task.dim} task coordinates (redundant arm); phforce needs a "
                 f"square J: complete the task with {more} self-motion coordinate"
                 f"{'s' if more > 1 else ''} in [task] self_motion (e.g. [\"{hint}\"], see the "
-                "README's redundant arms section)",
+                "redundant arms section of docs/robots.md)",
                 where,
             )
         what = f" ({extra} of them self-motion: too many)" if extra else " (too few joints)"

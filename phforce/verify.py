@@ -29,7 +29,7 @@ The verdict fails when a descriptor value differs from the spec, a generated fun
 reference, a check exceeds its tolerance, a SymPy identity is not proven, the robust
 law's energy does not decrease at the spec's own servo period, or a case that is stable (the
 sampled-data study) or converges (the envelope) with the law alone is not with the limits on.
-The result is one JSON document (schema in README.md, "phforce verify") and optionally a Markdown
+The result is one JSON document (schema in docs/verify.md) and optionally a Markdown
 report.
 """
 

@@ -1,6 +1,7 @@
-"""The Python API of phforce/__init__.py: the README's example runs as written, the names are
-imported lazily, phforce.simulate/phforce.verify stay callable once their modules are imported,
-and Controller.shipped/from_spec compile controllers that agree with the NumPy reference."""
+"""The Python API of phforce/__init__.py: the example of docs/python-api.md runs as written, the
+names are imported lazily, phforce.simulate/phforce.verify stay callable once their modules are
+imported, and Controller.shipped/from_spec compile controllers that agree with the NumPy
+reference."""
 
 from __future__ import annotations
 
@@ -20,16 +21,16 @@ from phforce.reference import Reference
 
 
 def readme_example() -> str:
-    """The ```python block of the README's "Python API" section."""
-    text = (REPO_ROOT / "README.md").read_text()
-    section = text[text.index("## Python API") :]
-    section = section[: section.index("\n## ", 1)]
-    return re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    """The ```python block of docs/python-api.md (the README links it)."""
+    text = (REPO_ROOT / "docs" / "python-api.md").read_text()
+    return re.search(r"```python\n(.*?)```", text, re.S).group(1)
 
 
 def test_the_readme_example_runs(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # the example builds into phforce-out/api
-    test = doctest.DocTestParser().get_doctest(readme_example(), {}, "README", "README.md", 0)
+    test = doctest.DocTestParser().get_doctest(
+        readme_example(), {}, "python-api", "docs/python-api.md", 0
+    )
     runner = doctest.DocTestRunner()
     runner.run(test)
     result = runner.summarize(verbose=False)

@@ -1,6 +1,6 @@
-"""The README's statement about the plant: with B = diag(0.5, 0.5) the standard law is unstable at
-the 4 ms zero-order hold while the robust law is stable; the shipped B = diag(2, 2) keeps both
-stable (tests/test_closed_loop.py)."""
+"""The statement of docs/robots.md about the plant: with B = diag(0.5, 0.5) the standard law is
+unstable at the 4 ms zero-order hold while the robust law is stable; the shipped B = diag(2, 2)
+keeps both stable (tests/test_closed_loop.py)."""
 
 from __future__ import annotations
 
