@@ -20,7 +20,7 @@ Choices (each printed, with the reason):
   plane for 2 (``spherical`` on request); the constrained coordinate is z (or another position
   axis), pulled by a spring along it, or the ``distance`` to an anchor 0.22 m from the seed's
   tool position, pulled by an elastic chain;
-* self-motion coordinates (a redundant arm: more joints than task coordinates): among the
+* self-motion coordinates (a redundant arm: more joints than a pose task's six): among the
   candidates (every joint's angle; for 7 joints and a pose task the elbow's swivel angle, with
   the 2nd, 4th and 6th joints' child links as shoulder, elbow and wrist, its reference the
   base's z made perpendicular to the seed's shoulder-wrist line), greedily the one that
@@ -329,9 +329,11 @@ def new_robot(
             )
         task = TASK_FOR_N.get(n, "pose")
         choices.append(("task", task, f"{n} joints" + (" (redundant)" if n > 6 else "")))
-    if TASK_DIM[task] > n:
+    if TASK_DIM[task] > n or (TASK_DIM[task] < n and task != "pose"):
+        hint = "" if TASK_DIM[task] > n else " (give --joints for a subset of them)"
         raise SpecError(
-            "task.type", f"task '{task}' has {TASK_DIM[task]} coordinates, the arm {n} joints",
+            "task.type",
+            f"task '{task}' has {TASK_DIM[task]} coordinates, the arm {n} joints{hint}",
             _WHERE,
         )
     constrained = list(constrained or DEFAULT_CONSTRAINED[task])
