@@ -78,7 +78,7 @@ def library_versions() -> dict[str, str]:
 
     Both are pinned exactly in pyproject.toml: CasADi writes the C, adam-robotics builds the graph.
     """
-    return {"casadi": cs.__version__, "adam-robotics": metadata.version("adam-robotics")}
+    return {"casadi": cs.__version__, "adam-robotics": metadata.version("adam-robotics")}  # type: ignore[attr-defined]
 
 
 def _layout(f: cs.Function) -> dict[str, object]:

@@ -17,7 +17,7 @@ import casadi as cs
 
 from phforce.codegen import emit as base
 from phforce.derive.general import KernelDerivation
-from phforce.derive.law import PARAM_NAMES
+from phforce.derive.law import PARAM_NAMES, Derivation
 from phforce.derive.wrench import tool_function
 from phforce.spec import RobotSpec
 
@@ -219,8 +219,10 @@ def emit_kernels(spec: RobotSpec, kd: KernelDerivation, out_dir: Path) -> base.E
     return base.EmitResult(out_dir=out_dir, files=tuple(written), instructions=ops)
 
 
-def emit_any(spec: RobotSpec, derivation: object, out_dir: Path) -> base.EmitResult:
+def emit_any(
+    spec: RobotSpec, derivation: KernelDerivation | Derivation, out_dir: Path
+) -> base.EmitResult:
     """Emit either path: kernels (KernelDerivation) or the closed form (derive/law.Derivation)."""
     if isinstance(derivation, KernelDerivation):
         return emit_kernels(spec, derivation, out_dir)
-    return base.emit_robot(spec, derivation, out_dir)  # type: ignore[arg-type]
+    return base.emit_robot(spec, derivation, out_dir)

@@ -194,4 +194,4 @@ def derive_any(spec: RobotSpec, rb: RigidBodyModel | None = None, **kwargs: obje
         return derive_kernels(spec, rb)
     from phforce.derive.law import derive
 
-    return derive(spec, rb, **kwargs)  # type: ignore[arg-type]
+    return derive(spec, rb, **kwargs)

@@ -28,6 +28,7 @@ form (n = 2) simplifies better from adam's CRBA (derive/model.py).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as cs
 import numpy as np
@@ -168,21 +169,21 @@ def _momentum(m: cs.SX, h: cs.SX, k: cs.SX, w: cs.SX, v: cs.SX) -> tuple[cs.SX, 
     return k @ w + cs.cross(h, v), m * v - cs.cross(h, w)
 
 
-def _arr(x: object) -> object:
+def _arr(x: Any) -> Any:
     return x.array if hasattr(x, "array") else x
 
 
-def joint_axis(joint: object) -> cs.SX:
+def joint_axis(joint: Any) -> cs.SX:
     """An adam joint's axis (in its own frame) as a 3 x 1 SX."""
-    axis = _arr(joint.axis)  # type: ignore[attr-defined]
+    axis = _arr(joint.axis)
     return cs.reshape(axis if isinstance(axis, cs.SX) else cs.SX(axis), 3, 1)
 
 
-def _link_inertial(link: object) -> tuple[float, np.ndarray, np.ndarray] | None:
+def _link_inertial(link: Any) -> tuple[float, np.ndarray, np.ndarray] | None:
     """(mass, centre of mass, rotational inertia about it) in the link's frame, from adam's 6 x 6
     spatial inertia at the link origin ([m 1, m Sc'; m Sc, I + m Sc Sc'], linear part first);
     None for a massless link."""
-    i6 = np.array(cs.DM(_arr(link.spatial_inertia())))  # type: ignore[attr-defined]
+    i6 = np.array(cs.DM(_arr(link.spatial_inertia())))
     mass = float(i6[0, 0])
     if mass == 0.0:
         return None
@@ -192,18 +193,18 @@ def _link_inertial(link: object) -> tuple[float, np.ndarray, np.ndarray] | None:
     return mass, com, i6[3:, 3:] + mass * sc @ sc
 
 
-def world_dynamics(kd: object, q: cs.SX, gravity: tuple[float, ...]) -> WorldDynamics:
+def world_dynamics(kd: Any, q: cs.SX, gravity: tuple[float, ...]) -> WorldDynamics:
     """M(q) (the CRBA) and g(q) of adam's model ``kd`` for the actuated joints q (module doc).
 
     Walks adam's joint tree from the root: every link's homogeneous transform (joints not in
     the spec's list held at 0, as adam does), each actuated joint's world axis, and the actuated
     joints above each link.
     """
-    algos = kd.rbdalgos  # type: ignore[attr-defined]
+    algos = kd.rbdalgos
     model = algos.model
     n = q.shape[0]
     _, qa = algos._convert_to_arraylike(cs.SX.eye(4), q)
-    children: dict[str, list[object]] = {}
+    children: dict[str, list[Any]] = {}
     for joint in model.joints.values():
         children.setdefault(joint.parent, []).append(joint)
     pose: dict[str, cs.SX] = {algos.root_link: cs.SX.eye(4)}

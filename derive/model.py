@@ -11,6 +11,7 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any
 
 import casadi as cs
 import numpy as np
@@ -152,14 +153,14 @@ def build_rigid_body_model(spec: RobotSpec) -> RigidBodyModel:
     )
 
 
-def _trig_symbols(kd: object, q: cs.SX, c: cs.SX, s: cs.SX) -> None:
+def _trig_symbols(kd: Any, q: cs.SX, c: cs.SX, s: cs.SX) -> None:
     """Make adam's CasADi math return c[i], s[i] for cos(q[i]), sin(q[i]) (this instance only).
 
     Any other argument (a constant, an expression) goes to CasADi's cos and sin as before.
     """
     from adam.casadi.casadi_like import CasadiLike
 
-    math = kd.rbdalgos.math  # type: ignore[attr-defined]
+    math = kd.rbdalgos.math
     n = q.shape[0]
 
     def pick(table: cs.SX, fallback: Callable[[object], object]) -> Callable[[object], object]:
@@ -177,7 +178,7 @@ def _trig_symbols(kd: object, q: cs.SX, c: cs.SX, s: cs.SX) -> None:
     math.sin = pick(s, math.sin)
 
 
-def _velocity_jacobian(kd: object, ee_frame: str, q: cs.SX, r_task: cs.SX) -> cs.SX:
+def _velocity_jacobian(kd: Any, ee_frame: str, q: cs.SX, r_task: cs.SX) -> cs.SX:
     """[v; omega] = Jg(q) qdot of ``ee_frame``, in the task frame (``r_task``: base to task).
 
     Walks adam's joint chain from the root to the frame: joint j's axis z_j and origin o_j in
@@ -186,7 +187,7 @@ def _velocity_jacobian(kd: object, ee_frame: str, q: cs.SX, r_task: cs.SX) -> cs
     cheaper to differentiate, than differentiating the task coordinates (derive/general.py
     checks the two agree).
     """
-    algos = kd.rbdalgos  # type: ignore[attr-defined]
+    algos = kd.rbdalgos
     n = q.shape[0]
     _, qa = algos._convert_to_arraylike(cs.SX.eye(4), q)
     h = cs.SX.eye(4)
@@ -210,7 +211,7 @@ def _velocity_jacobian(kd: object, ee_frame: str, q: cs.SX, r_task: cs.SX) -> cs
     return cs.vertcat(r_task @ cs.horzcat(*lin), r_task @ cs.horzcat(*ang))
 
 
-def _worse(worst: float, err: float) -> float:
+def _worse(worst: float, err: float | np.floating) -> float:
     """The larger of two errors, NaN when either is NaN (Python's max(0.0, nan) is 0.0)."""
     return float(np.maximum(worst, err))
 
@@ -265,7 +266,7 @@ def crosscheck_with_pinocchio(
         )
         worst["tool_position"] = _worse(
             worst["tool_position"],
-            np.linalg.norm(tool_cs - tool_ref) / max(np.linalg.norm(tool_ref), 1e-3),
+            np.linalg.norm(tool_cs - tool_ref) / max(float(np.linalg.norm(tool_ref)), 1e-3),
         )
     for name, err in worst.items():
         if not err <= rtol:  # NaN fails too

@@ -36,7 +36,7 @@ def rotation_vector(r: cs.SX) -> cs.SX:
     c = 0.5 * (r[0, 0] + r[1, 1] + r[2, 2] - 1.0)
     s2 = cs.dot(v, v)
     small = cs.logic_and(s2 < SERIES_S2, c > 0)
-    series = _ASIN_SERIES[-1]
+    series: float | cs.SX = _ASIN_SERIES[-1]
     for coef in reversed(_ASIN_SERIES[:-1]):
         series = coef + s2 * series
     s_safe = cs.sqrt(cs.if_else(small, 1.0, s2))  # never 0 in the branch that is used
@@ -63,7 +63,7 @@ def so3_left_jacobian_inverse(phi: cs.SX) -> cs.SX:
     safe = cs.if_else(small, 1.0, th2)  # the exact branch is never evaluated near 0
     th = cs.sqrt(safe)
     exact = (1.0 - 0.5 * th * cs.sin(th) / (1.0 - cs.cos(th))) / safe
-    series = _KAPPA_SERIES[-1]
+    series: float | cs.SX = _KAPPA_SERIES[-1]
     for coef in reversed(_KAPPA_SERIES[:-1]):
         series = coef + th2 * series
     kappa = cs.if_else(small, series, exact)
