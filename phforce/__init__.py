@@ -21,6 +21,7 @@ calls the function (``phforce.simulate(spec)``), and its other contents stay rea
 from __future__ import annotations
 
 import importlib
+from typing import Any
 
 #: name -> (module, attribute) of the lazily imported API
 _API = {
@@ -46,7 +47,7 @@ def _version() -> str:
         return "0+unknown"
 
 
-def __getattr__(name: str) -> object:
+def __getattr__(name: str) -> Any:
     """Import an API name on first use (PEP 562)."""
     if name == "__version__":
         value: object = _version()

@@ -277,7 +277,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         f"push {rec}"
     )
     if faults["faults"]:
-        counts = ", ".join(f"{k} {v}" for k, v in faults["counts"].items())  # type: ignore[union-attr]
+        counts = ", ".join(f"{k} {v}" for k, v in faults["counts"].items())
         console.print(
             f"goal missed: phf_step faulted on {faults['faults']} steps ({counts}), the first "
             f"({faults['first_fault_status']}) at t = {faults['first_fault_time_s']:.4f} s; "
@@ -355,7 +355,7 @@ def cmd_workspace(args: argparse.Namespace) -> int:
     return 0
 
 
-def _self_motion_table(spec: object, args: argparse.Namespace, json_path: Path | None) -> int:
+def _self_motion_table(spec: RobotSpec, args: argparse.Namespace, json_path: Path | None) -> int:
     """``phforce workspace --self-motion-candidates``: the comparison table (and JSON)."""
     import json
 
@@ -365,7 +365,7 @@ def _self_motion_table(spec: object, args: argparse.Namespace, json_path: Path |
     from phforce.workspace import self_motion_candidates
 
     rows = self_motion_candidates(
-        spec,  # type: ignore[arg-type]
+        spec,
         samples=_at_least(args.samples, 1, "--samples"),
         seed=_at_least(args.seed, 0, "--seed"),
     )

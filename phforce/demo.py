@@ -198,6 +198,7 @@ def plot_force_error(spec: RobotSpec, runs: dict[str, SimResult], path: Path) ->
     axes[2].set_xlabel("time (s)")
     axes[2].legend(loc="upper right", fontsize=8)
     axes[2].set_yscale("log")
+    assert spec.simulation is not None  # the runs were simulated with it
     d = ", ".join(f"{v:g}" for v in spec.simulation.force_offset)
     fig.suptitle(
         f"{spec.name}: calibration error d = {d} N, "

@@ -37,6 +37,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -225,7 +226,8 @@ def simulate_storage(
     qdot = np.array(rows["qdot"]).reshape(-1, spec.n)
     x = np.array(rows["x"], dtype=float).reshape(len(q), spec.task.dim)
     sigma = np.array(sigmas).reshape(len(q), spec.m)
-    d = np.asarray(sp.simulation.force_offset, dtype=float)  # type: ignore[union-attr]
+    assert sp.simulation is not None  # _with_period required it
+    d = np.asarray(sp.simulation.force_offset, dtype=float)
     # the trajectory ends at the first sample whose state, compiled terms or storage is not
     # finite (or at which phf_terms fails): a diverged run is a result, not an error
     finite = np.all(np.isfinite(np.concatenate([q, qdot, x, sigma], axis=1)), axis=1)
@@ -399,7 +401,7 @@ def discrete_study(
     each law (with ``limits``). ``limits_regressions`` names the laws whose loop is stable at the
     period alone but not with the limits."""
     ref = Reference(spec)
-    out: dict[str, object] = {
+    out: dict[str, Any] = {
         "plant": "MuJoCo (phforce.plant.Plant: the spec's URDF, elastic chain and calibration "
         "error d, no push; physics step <= max_physics_dt_s dividing the period)",
         "controller": "compiled phf_step: zero-order hold, sigma integrated by the runtime, "
@@ -434,7 +436,7 @@ def discrete_study(
             max_physics_dt_s=max_physics_dt_s,
             progress=progress,
         )
-        out["laws"][law] = {  # type: ignore[index]
+        out["laws"][law] = {
             "stable_at_period": decreasing(traj),
             "diverged_at_period": traj.diverged,
             "message_at_period": traj.message,
@@ -444,7 +446,7 @@ def discrete_study(
             "evaluations": res.evaluations,
         }
     if limits:
-        alone: dict[str, object] = {}
+        alone: dict[str, Any] = {}
         for law in laws:
             traj = simulate_storage(
                 spec,
@@ -466,7 +468,7 @@ def discrete_study(
         out["limits_regressions"] = [
             law
             for law in laws
-            if alone[law]["stable_at_period"]  # type: ignore[index]
-            and not out["laws"][law]["stable_at_period"]  # type: ignore[index]
+            if alone[law]["stable_at_period"]
+            and not out["laws"][law]["stable_at_period"]
         ]
     return out

@@ -137,7 +137,7 @@ def default_scenarios(spec: RobotSpec, law: str = "robust") -> list[Scenario]:
     sim = spec.simulation
     d0 = float(sim.force_offset[0]) if sim is not None and sim.force_offset else 0.0
     d0 = d0 if d0 != 0.0 else 4.0
-    out = []
+    out: list[Scenario] = []
     for k in STIFFNESS_FACTORS:
         for noise in NOISE_N:
             for delay in DELAYS:
@@ -211,15 +211,17 @@ def run_scenario(
         reachable, message, q0 = False, f"target out of reach: {exc}", nominal_q0
     push = scenario.push_N > 0 and scenario.push_duration_s > 0
     if push:
+        assert spec.simulation is not None  # the copy of sim made above
         base = np.asarray(sim.push_force, dtype=float)
         unit = base / np.linalg.norm(base) if np.any(base != 0) else np.array([1.0, 0.0, 0.0])
+        fx, fy, fz = (float(v) for v in scenario.push_N * unit)
         spec = dataclasses.replace(
             spec,
             simulation=dataclasses.replace(
-                spec.simulation,  # type: ignore[arg-type]
+                spec.simulation,
                 push_time_s=PUSH_AT * duration_s,
                 push_duration_s=scenario.push_duration_s,
-                push_force=tuple(float(v) for v in scenario.push_N * unit),
+                push_force=(fx, fy, fz),
             ),
         )
     if scenario.damping_factor != 1.0:  # the plant's B only: the compiled law keeps its own

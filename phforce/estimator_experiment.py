@@ -27,6 +27,7 @@ import ctypes
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -38,6 +39,9 @@ from phforce.plant import Plant, simulate
 from phforce.reference import Reference
 from phforce.schema import versioned
 from phforce.spec import EnvironmentSpec, RobotSpec
+
+if TYPE_CHECKING:
+    from rich.console import Console
 
 _DP = ctypes.POINTER(ctypes.c_double)
 
@@ -283,7 +287,7 @@ class Experiment:
     measured_rms_vs_true_N: float
     scenario: Scenario
 
-    def as_dict(self) -> dict[str, object]:
+    def as_dict(self) -> dict[str, Any]:
         """JSON-ready summary."""
         tr, sc = self.trace, self.scenario
         keep = tr.t >= sc.warmup_s
@@ -431,7 +435,7 @@ def run_command(
     out_dir: Path,
     json_path: Path | None,
     plot_path: Path | None,
-    console: object,
+    console: Console,
     closed_loop_s: float = 10.0,
 ) -> bool:
     """``phforce estimators``: build the spec's controller, run the open-loop comparison at the
@@ -482,7 +486,8 @@ def run_command(
                 "-" if r.lag_ms is None else f"{r.lag_ms:.1f}",
                 note,
             )
-        console.print(table)  # type: ignore[attr-defined]
+        console.print(table)
+    assert spec.simulation is not None  # the closed loop ran with it
     ctab = Table(
         title=(
             f"closed loop, robust law with each estimator ({closed_loop_s:g} s, d = "
@@ -509,7 +514,7 @@ def run_command(
             f"{res.force_error_final_measured_N:.4f}",
             f"{res.angle_error_final_deg:.3f}",
         )
-    console.print(ctab)  # type: ignore[attr-defined]
+    console.print(ctab)
     plot = plot_path or out_dir / f"{spec.name}_estimators.png"
     plot_experiment(
         exps["nominal"],
@@ -517,7 +522,7 @@ def run_command(
         f"{spec.name}: nonlinear chain (k3 = {Scenario().stiffness_poly[1]:g} N/m^3), "
         f"{Scenario().force_noise_std:g} N force noise, C estimators (Appendix C)",
     )
-    console.print(f"plot: {plot}")  # type: ignore[attr-defined]
+    console.print(f"plot: {plot}")
     works = [label for label in list(configs)[:3]]
     ok = all(loops[w].force_error_final_N <= 0.01 * f_star for w in works)
     if json_path is not None:
@@ -530,5 +535,5 @@ def run_command(
         }
         json_path.parent.mkdir(parents=True, exist_ok=True)
         json_path.write_text(json.dumps(versioned(doc), indent=2) + "\n")
-        console.print(f"json: {json_path}")  # type: ignore[attr-defined]
+        console.print(f"json: {json_path}")
     return ok

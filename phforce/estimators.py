@@ -96,7 +96,7 @@ class GradientEstimator:
 
     def update(self, f: np.ndarray, r: np.ndarray, rdot: np.ndarray, dt: float) -> np.ndarray:
         """One step; returns the estimate of fdot."""
-        if self.f_prev is not None:
+        if self.f_prev is not None and self.r_prev is not None:
             for i in range(self.cfg.m):
                 r1, r0 = r[i], self.r_prev[i]
                 # exact increment of the cubic basis over the step: df = W eta
@@ -111,6 +111,7 @@ class GradientEstimator:
 
 def make_estimator(cfg: EstimatorConfig) -> SecantEstimator | BroydenEstimator | GradientEstimator:
     """The reference estimator of ``cfg.kind``."""
-    return {"secant": SecantEstimator, "broyden": BroydenEstimator, "gradient": GradientEstimator}[
-        cfg.kind
-    ](cfg)
+    kinds: dict[str, type[SecantEstimator | BroydenEstimator | GradientEstimator]] = {
+        "secant": SecantEstimator, "broyden": BroydenEstimator, "gradient": GradientEstimator
+    }
+    return kinds[cfg.kind](cfg)

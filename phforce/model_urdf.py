@@ -457,6 +457,7 @@ def validate(root: ET.Element, used: tuple[str, ...], where: str) -> None:
       moves, its child link has an ``<inertial>`` of its own (a massless link between two joints,
       or a massless tool fixed to a link, is fine).
     """
+    link: ET.Element | None
     for link in root.findall("link"):
         _check_inertial(link, where)
     all_joints = root.findall("joint")
@@ -544,8 +545,9 @@ def prepare_text(root: ET.Element, locked: dict[str, float], where: str) -> str:
             _lock(joint, float(locked[name]), where)
             continue
         unit = _axis_to_normalise(joint)
-        if unit is not None:
-            joint.find("axis").set("xyz", " ".join(_num(v) for v in unit))  # type: ignore[union-attr]
+        axis = joint.find("axis")
+        if unit is not None and axis is not None:  # a unit to write means an <axis> was read
+            axis.set("xyz", " ".join(_num(v) for v in unit))
         if joint.get("type") == "continuous":
             joint.set("type", "revolute")
             limit = joint.find("limit")

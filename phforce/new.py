@@ -82,7 +82,7 @@ def _fmt(values: np.ndarray | list[float], digits: int = 4) -> str:
     return "[" + ", ".join(f"{float(v):.{digits}g}" for v in values) + "]"
 
 
-def _toml_list(values: np.ndarray | list[float]) -> str:
+def _toml_list(values: np.ndarray | list[float] | tuple[float, ...]) -> str:
     return "[" + ", ".join(repr(round(float(v), 6)) for v in values) + "]"
 
 
@@ -301,6 +301,7 @@ def new_robot(
         joints = [j.name for j in path if j.type in model_urdf.ONE_DOF_TYPES]
         choices.append(("joints", ", ".join(joints), f"the movable joints from {base} to {ee}"))
     revolute = [m.name for m in movable if m.type != "prismatic"]
+    j: str | model_urdf.UrdfJoint
     for i, j in enumerate(joints):
         if j not in revolute:
             raise SpecError(
@@ -524,7 +525,7 @@ def new_robot(
         )
     lines += ["", "[task]", f'type = "{task}"',
               "constrained = [" + ", ".join(f'"{c}"' for c in constrained) + "]"]  # fmt: skip
-    if task == "pose":
+    if task == "pose" and rpy is not None:
         lines.append(f"reference_rpy = {_toml_list(rpy)}  # the seed's orientation")
     if extra_names:
         lines.append("self_motion = [" + ", ".join(f'"{c}"' for c in extra_names) + "]"

@@ -57,6 +57,7 @@ import collections
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -797,21 +798,21 @@ CONSISTENCY_QUANTITIES = {
 }
 
 
-def _mismatch_causes(key: str, spec: RobotSpec, model: mujoco.MjModel, pmodel: object) -> str:
+def _mismatch_causes(key: str, spec: RobotSpec, model: mujoco.MjModel, pmodel: Any) -> str:
     """Likely causes of a mismatch in ``key``, with what can be read off the two models."""
     import pinocchio as pin
 
     notes = []
     if np.any(model.dof_armature != 0):
         notes.append(f"MuJoCo has joint armature {_fmt(model.dof_armature)}")
-    links = {f.name for f in pmodel.frames if f.type == pin.FrameType.BODY}  # type: ignore[attr-defined]
+    links = {f.name for f in pmodel.frames if f.type == pin.FrameType.BODY}
     bodies = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, i) for i in range(model.nbody)}
     fused = sorted(links - bodies - {"universe", "world"})
     if fused:
         notes.append(f"URDF links missing from MuJoCo (fused?): {', '.join(fused)}")
     if key in ("mass_matrix", "gravity_torque"):
         m_mj = float(model.body_mass.sum())
-        m_pin = float(sum(i.mass for i in pmodel.inertias))  # type: ignore[attr-defined]
+        m_pin = float(sum(i.mass for i in pmodel.inertias))
         if abs(m_mj - m_pin) > 1e-9 * max(m_pin, 1.0):
             notes.append(f"total mass MuJoCo {m_mj:.6g} kg vs Pinocchio {m_pin:.6g} kg")
         causes = (

@@ -28,6 +28,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 
@@ -307,7 +308,9 @@ def run_checks(
         c = ctrl.terms(s.q, s.qdot)
         T, Cs = c["T"], c["C_skew"]
         A = c["J"] @ np.linalg.solve(c["M"], c["J"].T)
-        res["cskew_skew"].append(float(np.linalg.norm(Cs + Cs.T) / max(np.linalg.norm(Cs), 1e-300)))
+        res["cskew_skew"].append(
+            float(np.linalg.norm(Cs + Cs.T) / max(float(np.linalg.norm(Cs)), 1e-300))
+        )
         res["TT_minus_A"].append(_rel(T @ T, A))
         res["xdot_minus_T_pi"].append(_rel(T @ c["pi"], c["J"] @ s.qdot))
         ke = 0.5 * s.qdot @ c["M"] @ s.qdot
@@ -490,18 +493,18 @@ def _motion_cross_matrices(s: np.ndarray) -> np.ndarray:
     return out
 
 
-def _revolute_axis(joint: object) -> np.ndarray | None:
+def _revolute_axis(joint: Any) -> np.ndarray | None:
     """The unit axis (joint frame) of a revolute Pinocchio joint model, else None."""
-    name = joint.shortname()  # type: ignore[attr-defined]
+    name = joint.shortname()
     if name in ("JointModelRX", "JointModelRY", "JointModelRZ"):
         return np.eye(3)["XYZ".index(name[-1])]
     if name == "JointModelRevoluteUnaligned":
-        axis = np.asarray(joint.extract().axis, dtype=float)  # type: ignore[attr-defined]
+        axis = np.asarray(joint.extract().axis, dtype=float)
         return axis / np.linalg.norm(axis)
     return None
 
 
-def _tree_kinematics(model: object, qf: np.ndarray) -> tuple[np.ndarray, ...] | None:
+def _tree_kinematics(model: Any, qf: np.ndarray) -> tuple[np.ndarray, ...] | None:
     """Forward kinematics of a tree of revolute joints on arrays (N configurations qf (N, nv)),
     from the model's constant joint placements and body inertias: per joint (velocity order)
     the world rotation (N, nv, 3, 3) and origin (N, nv, 3), the world-frame motion subspace
@@ -510,17 +513,18 @@ def _tree_kinematics(model: object, qf: np.ndarray) -> tuple[np.ndarray, ...] | 
     revolute (the caller then asks Pinocchio per sample)."""
     m = model
     N, nv = qf.shape
-    axes = [None] + [_revolute_axis(m.joints[j]) for j in range(1, m.njoints)]  # type: ignore[attr-defined]
-    if any(a is None for a in axes[1:]) or m.nq != nv:  # type: ignore[attr-defined]
+    axes: list[np.ndarray | None] = [None]
+    axes += [_revolute_axis(m.joints[j]) for j in range(1, m.njoints)]
+    if any(a is None for a in axes[1:]) or m.nq != nv:
         return None
-    rot = np.empty((N, m.njoints, 3, 3))  # type: ignore[attr-defined]
-    org = np.empty((N, m.njoints, 3))  # type: ignore[attr-defined]
+    rot = np.empty((N, m.njoints, 3, 3))
+    org = np.empty((N, m.njoints, 3))
     rot[:, 0], org[:, 0] = np.eye(3), 0.0
     sub = np.empty((N, 6, nv))
-    body = np.zeros((N, m.njoints, 6, 6))  # type: ignore[attr-defined]
-    for j in range(1, m.njoints):  # type: ignore[attr-defined]
-        par, xp, a = m.parents[j], m.jointPlacements[j], axes[j]  # type: ignore[attr-defined]
-        th = qf[:, m.joints[j].idx_q]  # type: ignore[attr-defined]
+    body = np.zeros((N, m.njoints, 6, 6))
+    for j in range(1, m.njoints):
+        par, xp, a = m.parents[j], m.jointPlacements[j], cast(np.ndarray, axes[j])
+        th = qf[:, m.joints[j].idx_q]
         k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
         motion = (
             np.eye(3) + np.sin(th)[:, None, None] * k + (1 - np.cos(th))[:, None, None] * (k @ k)
@@ -529,9 +533,9 @@ def _tree_kinematics(model: object, qf: np.ndarray) -> tuple[np.ndarray, ...] | 
         org[:, j] = org[:, par] + rot[:, par] @ np.asarray(xp.translation)
         w = rot[:, j] @ a
         v = np.cross(org[:, j], w)
-        col = m.joints[j].idx_v  # type: ignore[attr-defined]
+        col = m.joints[j].idx_v
         sub[:, :3, col], sub[:, 3:, col] = v, w
-        y = m.inertias[j]  # type: ignore[attr-defined]
+        y = m.inertias[j]
         c = org[:, j] + rot[:, j] @ np.asarray(y.lever)
         cx = _skew_batch(c)
         mass = float(y.mass)
@@ -540,12 +544,12 @@ def _tree_kinematics(model: object, qf: np.ndarray) -> tuple[np.ndarray, ...] | 
         body[:, j, :3, 3:] = -mass * cx
         body[:, j, 3:, :3] = mass * cx
         body[:, j, 3:, 3:] = rot[:, j] @ np.asarray(y.inertia) @ _tr(rot[:, j]) - mass * cx @ cx
-    for j in range(m.njoints - 1, 0, -1):  # type: ignore[attr-defined]
-        if m.parents[j] > 0:  # type: ignore[attr-defined]
-            body[:, m.parents[j]] += body[:, j]  # type: ignore[attr-defined]
+    for j in range(m.njoints - 1, 0, -1):
+        if m.parents[j] > 0:
+            body[:, m.parents[j]] += body[:, j]
     order = np.empty(nv, dtype=int)
-    for j in range(1, m.njoints):  # type: ignore[attr-defined]
-        order[m.joints[j].idx_v] = j  # type: ignore[attr-defined]
+    for j in range(1, m.njoints):
+        order[m.joints[j].idx_v] = j
     return rot[:, order], org[:, order], sub, body[:, order]
 
 
@@ -607,7 +611,6 @@ def _pinocchio_batch(
         jv = model0.joints[fr.parentJoint].idx_v
         rot = jrot[:, jv] @ np.asarray(fr.placement.rotation)
         pos = jorg[:, jv] + jrot[:, jv] @ np.asarray(fr.placement.translation)
-        mass = None
         if progress is not None:
             progress(N)
     for i in range(N if tree is None else 0):
@@ -637,7 +640,7 @@ def _pinocchio_batch(
     d3 = -(d3 + _tr(d3))
     k_, a_, b_ = np.meshgrid(range(nv), range(nv), range(nv), indexing="ij")
     up = anc[a_, b_]  # a is b or its ancestor
-    if mass is None:  # M_ab = S_a' Ic_b S_b for a an ancestor of b (CRBA, on arrays)
+    if tree is not None:  # M_ab = S_a' Ic_b S_b for a an ancestor of b (CRBA, on arrays)
         mass = (st @ momentum) * anc
     mass = np.triu(mass) + _tr(np.triu(mass, 1))
     on_path = up & anc[k_, b_] & ~anc[k_, a_]
@@ -691,7 +694,8 @@ def _task_batch(
     kind = ref.spec.task.kind
     if kind not in VECTORISED_TASKS:
         rows = [ref.task(qi) for qi in q]
-        return tuple(np.array([r[k] for r in rows]) for k in range(3))  # type: ignore[return-value]
+        x, jac, djac = (np.array([r[k] for r in rows]) for k in range(3))
+        return x, jac, djac
     if kind == "pose":
         x, J, dJ = _pose_batch(ref, raw)
     elif kind == "cartesian":
@@ -822,7 +826,7 @@ def reference_batch(
             step = None if progress is None else (lambda i, a=a: progress(a + i))
             parts.append(_reference_block(ref, q[a:b], qdot[a:b], step))
         return BatchTerms(
-            *(
+            *(  # type: ignore[arg-type]  # mypy cannot match a generator to the fields
                 None
                 if getattr(parts[0], f.name) is None
                 else np.concatenate([getattr(t, f.name) for t in parts])
@@ -1210,7 +1214,7 @@ def casadi_residuals(ev: BatchEvaluation, functions: dict[str, object]) -> np.nd
 
 
 #: Terms that a wrong robust law could have added to (or dropped from) zdot, for the diagnosis.
-def closed_loop_sums(ev: BatchEvaluation) -> dict[str, object]:
+def closed_loop_sums(ev: BatchEvaluation) -> dict[str, Any]:
     """Sums over the samples for :func:`diagnosis_from_sums` (they add up across chunks): the
     squared norm of the closed-loop residual e = dchi/dt - Q dJcl/dchi' in its x, z and sigma
     rows, and for each candidate term t of the z rows, sum e_z.t and sum t.t."""
@@ -1238,21 +1242,21 @@ def closed_loop_sums(ev: BatchEvaluation) -> dict[str, object]:
     }
 
 
-def add_sums(a: dict[str, object] | None, b: dict[str, object]) -> dict[str, object]:
+def add_sums(a: dict[str, Any] | None, b: dict[str, Any]) -> dict[str, Any]:
     """The sums of two chunks (``a`` may be None)."""
     if a is None:
         return b
     return {
-        key: {k: a[key][k] + v for k, v in b[key].items()}  # type: ignore[index,union-attr]
+        key: {k: a[key][k] + v for k, v in b[key].items()}
         for key in ("blocks", "zt", "tt")
     }
 
 
-def diagnosis_from_sums(sums: dict[str, object]) -> dict[str, object]:
+def diagnosis_from_sums(sums: dict[str, Any]) -> dict[str, Any]:
     """The diagnosis of :func:`diagnose_closed_loop` from :func:`closed_loop_sums`."""
-    blocks_sq: dict[str, float] = sums["blocks"]  # type: ignore[assignment]
-    zt: dict[str, float] = sums["zt"]  # type: ignore[assignment]
-    tt: dict[str, float] = sums["tt"]  # type: ignore[assignment]
+    blocks_sq: dict[str, float] = sums["blocks"]
+    zt: dict[str, float] = sums["zt"]
+    tt: dict[str, float] = sums["tt"]
     zz = blocks_sq["z"]
     fits = {}
     for name in zt:
@@ -1292,7 +1296,7 @@ _WORKER_CACHE: dict[tuple[str, str, bool], tuple] = {}
 
 def chunk_residuals(
     spec_path: str, lib_path: str, states: BatchStates, casadi: bool = True
-) -> dict[str, object]:
+) -> dict[str, Any]:
     """Every per-sample residual (and c_vs_casadi when ``casadi`` and derive supports the spec),
     the force rates and :func:`closed_loop_sums` of one chunk of states; a top-level function
     for process-pool workers, which keep the loaded spec, reference and library."""
@@ -1335,7 +1339,7 @@ def parallel_residuals(
     casadi: bool = True,
     chunks: int | None = None,
     progress: Callable[[int], None] | None = None,
-) -> dict[str, object]:
+) -> dict[str, Any]:
     """:func:`chunk_residuals` over ``chunks`` (default 4 x workers) slices of ``states`` on a
     ProcessPoolExecutor (spawn) with ``workers`` processes; the results (residuals, fdot,
     cond_A) concatenated in order.
@@ -1360,11 +1364,11 @@ def parallel_residuals(
         ]
         for part, fut in zip(parts, futures, strict=True):
             r = fut.result()
-            for name, values in r["residuals"].items():  # type: ignore[union-attr]
+            for name, values in r["residuals"].items():
                 out_res.setdefault(name, []).append(values)
-            fdot.append(r["fdot"])  # type: ignore[arg-type]
-            cond.append(r["cond_A"])  # type: ignore[arg-type]
-            sums = add_sums(sums, r["sums"])  # type: ignore[arg-type]
+            fdot.append(r["fdot"])
+            cond.append(r["cond_A"])
+            sums = add_sums(sums, r["sums"])
             done += len(part)
             if progress is not None:
                 progress(done)

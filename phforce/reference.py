@@ -297,7 +297,7 @@ class Reference:
         pin.updateFramePlacements(model, data)
         frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         rb, pb = data.oMf[self.frame].rotation, data.oMf[self.frame].translation
-        out = {}
+        out: dict[str, tuple[np.ndarray, ...]] = {}
         for link, fid in self.links.items():
             jac = pin.getFrameJacobian(model, data, fid, frame)[:3, self.idx]
             out[link] = (rb.T @ (data.oMf[fid].translation - pb), rb.T @ jac, np.zeros((3, n, n)))

@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from rich.console import Console
@@ -96,11 +97,12 @@ def run(
         c = CController(lib, spec.name, controller)
         if not limits:
             c.unlimited()
-        statuses: list[int] | None = []
+        c_statuses: list[int] = []
+        statuses: list[int] | None = c_statuses
 
         def step(q: np.ndarray, qdot: np.ndarray, f: np.ndarray, dt: float) -> np.ndarray:
             status, tau = c.step_status(q, qdot, f, dt)  # a fault: the safe torque, go on
-            statuses.append(status)  # type: ignore[union-attr]
+            c_statuses.append(status)
             return tau
 
     else:
@@ -128,7 +130,7 @@ def run(
     return sim
 
 
-def fault_summary(sim: SimResult) -> dict[str, object]:
+def fault_summary(sim: SimResult) -> dict[str, Any]:
     """The run's phf_step faults (negative statuses): ``faults`` (how many steps), ``counts``
     (status name -> steps), ``first_fault_time_s`` and ``first_fault_status`` (None without a
     fault); an empty summary (0 faults) for a run without statuses (the numpy backend)."""

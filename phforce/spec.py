@@ -18,7 +18,7 @@ import tomllib
 import xml.etree.ElementTree as ET
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from phforce import model_urdf, self_motion
 from phforce.errors import SpecError, cut
@@ -718,12 +718,12 @@ def _task(
         self_motion=extra,
         kind=kind,
         m=m,
-        anchor=anchor,  # type: ignore[arg-type]
+        anchor=cast(tuple[float, float, float], anchor),  # _floats checked the length
         plane=plane,
         frame=frame,
         coordinates=tuple(natural),
         order=order,
-        reference_rpy=rpy,  # type: ignore[arg-type]
+        reference_rpy=cast(tuple[float, float, float], rpy),
     )
 
 
@@ -928,8 +928,11 @@ def load_spec(spec: str | Path) -> RobotSpec:
         env = EnvironmentSpec(
             _positive(e["stiffness"], "environment.stiffness", where),
             _positive(e["rest_length"], "environment.rest_length", where),
-            _floats(  # type: ignore[arg-type]
-                e.get("stiffness_poly", [0.0, 0.0]), "environment.stiffness_poly", where, 2
+            cast(
+                tuple[float, float],
+                _floats(
+                    e.get("stiffness_poly", [0.0, 0.0]), "environment.stiffness_poly", where, 2
+                ),
             ),
         )
 
@@ -946,8 +949,9 @@ def load_spec(spec: str | Path) -> RobotSpec:
             push_duration_s=_finite(
                 s.get("push_duration_s", 0.0), "simulation.push_duration_s", where
             ),
-            push_force=_floats(  # type: ignore[arg-type]
-                s.get("push_force", [0.0, 0.0, 0.0]), "simulation.push_force", where, 3
+            push_force=cast(
+                tuple[float, float, float],
+                _floats(s.get("push_force", [0.0, 0.0, 0.0]), "simulation.push_force", where, 3),
             ),
             force_noise_std=float(s.get("force_noise_std", 0.0)),
             seed=int(s.get("seed", 0)),
@@ -1001,7 +1005,7 @@ def load_spec(spec: str | Path) -> RobotSpec:
         raw=raw,
         safety=safety,
         monitor=monitor,
-        gravity=gravity,  # type: ignore[arg-type]
+        gravity=cast(tuple[float, float, float], gravity),
         gravity_compensation=gravity_comp,
         law=law,
         jacobi_sweeps=sweeps,

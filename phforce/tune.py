@@ -72,10 +72,9 @@ class Trial:
     def margin(self) -> float:
         """min over both laws of largest stable period / servo period (0 when one is never
         stable)."""
-        vals = [v for v in (self.standard_s, self.robust_s)]
-        if any(v is None for v in vals):
+        if self.standard_s is None or self.robust_s is None:
             return 0.0
-        return min(vals) / self.period_s  # type: ignore[type-var, operator]
+        return min(self.standard_s, self.robust_s) / self.period_s
 
     @property
     def score(self) -> tuple[float, float, float]:
@@ -212,13 +211,14 @@ def closed_loop_error(spec: RobotSpec, lib: Path) -> float:
     from phforce.plant import Plant, simulate
     from phforce.reference import Reference
 
+    assert spec.simulation is not None  # the scenario is the spec's [simulation]
     ctrl = CController(lib, spec.name, "robust")
     ctrl.set_params(np.array(spec.params_vector()))
     sim = simulate(
         Plant(spec),
         lambda t, q, qdot, f: ctrl.step(q, qdot, f, spec.period_s),
         target_configuration(spec, Reference(spec)),
-        spec.simulation.duration_s,  # type: ignore[union-attr]
+        spec.simulation.duration_s,
         spec.period_s,
     )
     return run_metrics(spec, sim).force_error_final_N

@@ -88,6 +88,7 @@ def vendor_text(source: str, robot: VendoredRobot) -> str:
         raise PhforceError(f"{robot.upstream}: not valid XML: {exc}") from None
     if root.tag != "robot":
         raise PhforceError(f"{robot.upstream}: the root element is <{root.tag}>, not <robot>")
+    parent: ET.Element | str
     for parent in root.iter():
         for child in [c for c in parent if c.tag in _DROP]:
             parent.remove(child)

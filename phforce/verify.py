@@ -117,7 +117,7 @@ def resolve_library(spec: RobotSpec, opts: VerifyOptions, log: Callable[[str], N
 
 def _state_dict(states: Any, fdot: np.ndarray, i: int) -> dict[str, list[float]]:
     return {
-        "index": i,  # type: ignore[dict-item]
+        "index": i,
         "q": states.q[i].tolist(),
         "qdot": states.qdot[i].tolist(),
         "f": states.f[i].tolist(),
@@ -224,8 +224,8 @@ def run_checks_section(
             else:
                 casadi_note = f"run ({time.perf_counter() - t1:.2f} s)"
     checks: dict[str, dict] = {}
-    for name, values in residuals.items():  # type: ignore[union-attr]
-        res = summarise(name, values, cond=cond)  # type: ignore[arg-type]
+    for name, values in residuals.items():
+        res = summarise(name, values, cond=cond)
         worst = int(np.nanargmax(values)) if not np.all(np.isnan(values)) else 0
         at = res.margin_index
         checks[name] = _check_entry(
@@ -236,7 +236,7 @@ def run_checks_section(
         )
     diagnosis = None
     if not checks["closed_loop_residual"]["passed"]:
-        diagnosis = diagnosis_from_sums(sums)  # type: ignore[arg-type]
+        diagnosis = diagnosis_from_sums(sums)
     if ev is None and opts.runs("audit"):
         ev = evaluate_batch(spec, ctrl, ref, states.take(slice(0, AUDIT_SAMPLES)))
     part = {

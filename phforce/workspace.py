@@ -30,6 +30,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
@@ -141,7 +142,7 @@ def scan_workspace(spec: RobotSpec, samples: int = 2000, seed: int = 0) -> Works
     cond_arr = np.array(cond_j)
     k_max, k_min = int(np.argmax(cond_arr)), int(np.argmin(np.array(smin_j)))
     limit = spec.safety.cond_J_max if spec.safety is not None else DEFAULT_COND_J_MAX
-    extra: dict[str, object] = {}
+    extra: dict[str, Any] = {}
     if cond_t:
         ratio = cond_arr / np.array(cond_t)
         k_alg = int(np.argmax(np.where(np.isfinite(ratio), ratio, np.inf)))
@@ -165,7 +166,7 @@ def scan_workspace(spec: RobotSpec, samples: int = 2000, seed: int = 0) -> Works
         cond_A_median=float(np.median(cond_a)),
         cond_A_max=float(max(cond_a)),
         cond_J_limit=float(limit),
-        **extra,  # type: ignore[arg-type]
+        **extra,
     )
 
 
