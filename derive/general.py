@@ -19,12 +19,16 @@ force-rate estimators' r = x[:m]).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import casadi as cs
 
 from phforce.derive.model import RigidBodyModel, build_rigid_body_model
 from phforce.derive.task import task_coordinates, task_jacobian
 from phforce.spec import RobotSpec
+
+if TYPE_CHECKING:
+    from phforce.derive.law import Derivation
 
 #: Largest accepted relative off-diagonal residual max |a_pq| / sqrt(a_pp a_qq) of the runtime
 #: eigensolver. Measured (3000 random SPD 6 x 6, cond up to 1e7, near-degenerate pairs): once the
@@ -184,7 +188,9 @@ def derive_kernels(spec: RobotSpec, rb: RigidBodyModel | None = None) -> KernelD
     )  # fmt: skip
 
 
-def derive_any(spec: RobotSpec, rb: RigidBodyModel | None = None, **kwargs: object) -> object:
+def derive_any(
+    spec: RobotSpec, rb: RigidBodyModel | None = None, **kwargs: str
+) -> KernelDerivation | Derivation:
     """The derivation ``spec``'s ``[derive] law`` asks for: closed form (n = 2) or kernels."""
     if spec.law == "kernels":
         if kwargs.get("variant", "exact") != "exact":

@@ -25,7 +25,7 @@ evaluated twice) keep fixed tolerances.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 from typing import Any, cast
@@ -1185,7 +1185,7 @@ def summarise(
     return check_result(name, VERIFY_DESCRIPTIONS.get(name, name), values, tol, cond, scaled)
 
 
-def casadi_residuals(ev: BatchEvaluation, functions: dict[str, object]) -> np.ndarray:
+def casadi_residuals(ev: BatchEvaluation, functions: Mapping[str, object]) -> np.ndarray:
     """Per-sample largest relative difference between the compiled C and derive's CasADi
     functions (``Derivation.functions()``), evaluated in Python with ``Function.map``."""
     import casadi as cs
