@@ -23,11 +23,21 @@ def test_ruff_clean():
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
-def test_mypy_clean():
+def test_mypy_clean(tmp_path):
     if importlib.util.find_spec("mypy") is None:
         pytest.fail("mypy is not installed (pip install -e '.[dev]')")
-    # the packages and the per-library overrides come from [tool.mypy] in pyproject.toml
-    proc = subprocess.run([sys.executable, "-m", "mypy"], cwd=ROOT, capture_output=True,
-                          text=True)
+    # derive/ and codegen/ are installed as phforce.derive and phforce.codegen: laid out that way
+    # (links), mypy follows the imports between the three; the settings are [tool.mypy]'s
+    pkg = tmp_path / "phforce"
+    pkg.mkdir()
+    for entry in (ROOT / "phforce").iterdir():
+        (pkg / entry.name).symlink_to(entry)
+    (pkg / "derive").symlink_to(ROOT / "derive")
+    (pkg / "codegen").symlink_to(ROOT / "codegen")
+    proc = subprocess.run(
+        [sys.executable, "-m", "mypy", "--config-file", str(ROOT / "pyproject.toml"),
+         "--cache-dir", str(ROOT / ".mypy_cache"), "-p", "phforce"],
+        cwd=tmp_path, capture_output=True, text=True,
+    )  # fmt: skip
     print(proc.stdout + proc.stderr)
     assert proc.returncode == 0, proc.stdout + proc.stderr
