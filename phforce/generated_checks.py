@@ -29,7 +29,7 @@ from __future__ import annotations
 import ctypes
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -121,7 +121,7 @@ def descriptor_items(spec: RobotSpec, model: Any) -> list[dict[str, object]]:
         _item("monitor.tol_rel", [mon.tol_rel], [mo.tol_rel]),
         _item(
             "servo.fdot_estimator",
-            [KINDS[est.kind] if est.kind in range(len(KINDS)) else est.kind, est.m],
+            [KINDS[cast(int, est.kind)] if est.kind in range(len(KINDS)) else est.kind, est.m],
             [es.kind, m],
         ),
         _item("servo.fdot_estimator.cutoff_hz", [est.cutoff_hz], [es.cutoff_hz]),
@@ -146,7 +146,7 @@ def _rel(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return num / np.maximum(den, floor)
 
 
-def _rows(call: Callable[[int], tuple[np.ndarray, ...]], count: int, shapes: list) -> list:
+def _rows(call: Callable[[int], tuple[Any, ...]], count: int, shapes: list) -> list:
     """``call(i)`` for every state i, stacked per output; a state whose call raised is NaN."""
     out = [np.full((count, *s), np.nan) for s in shapes]
     for i in range(count):
@@ -336,6 +336,7 @@ def compare_functions(spec: RobotSpec, lib: Path, samples: int, seed: int) -> di
     want = reference_outputs(spec, bt, states, fdot)
     got = compiled_outputs(spec, lib, states, fdot)
     rule = SCALED_TOLERANCES["c_vs_numpy"]
+    assert bt.cond_A is not None  # reference_batch computes it
     tol = rule.at(bt.cond_A)
     functions: dict[str, dict] = {}
     for key, value in got.items():
@@ -365,6 +366,7 @@ def run_generated_checks(spec: RobotSpec, lib: Path, samples: int, seed: int) ->
     _lib, model_ptr = load_model(lib, spec.name)
     items = descriptor_items(spec, model_ptr.contents)
     failed = [f"descriptor:{it['name']}" for it in items if not it["passed"]]
+    error: str | None = None
     try:
         functions = compare_functions(spec, lib, samples, seed)
     except PhforceError as exc:
