@@ -121,7 +121,13 @@ def plant_xml(spec: RobotSpec, q0: np.ndarray | None = None) -> str:
             f"({', '.join(EXPORTABLE_TASKS)} tasks) can be exported as MJCF, not task "
             f"'{spec.task.kind}'"
         )
-    environment_kind(spec)  # PhforceError for environments the plant cannot model
+    if environment_kind(spec) == "surface":  # PhforceError for environments it cannot model
+        raise PhforceError(
+            f"spec '{spec.name}': its environment has rotational springs (constrained "
+            f"{', '.join(spec.task.constrained)}); the exported plant carries axis springs "
+            "(phf_spring) and elastic chains only, and examples/rt_loop applies no rotational "
+            "spring: simulate it in Python (phforce demo / phforce verify) instead"
+        )
     if q0 is None:
         from phforce.demo import target_configuration
         from phforce.reference import Reference

@@ -29,13 +29,24 @@ It is built with the MjSpec API:
     its force sensor sees (actuator and tendon forces enter joint space; the sensor sees body
     wrenches), so the plant applies the spring force -k (r_i - L0) e_i at the tool site as an
     external wrench (``xfrc_applied``), computed from MuJoCo's kinematics at every substep
-    (explicit, like MuJoCo's own passive tendon spring).
+    (explicit, like MuJoCo's own passive tendon spring);
+  - ``pose`` with r among x, y, z and the rotation-vector components rx, ry, rz of
+    theta = log(R_ref' R) (R the tool orientation in the task frame): a compliant surface, the
+    axis springs above plus a rotational spring about each constrained orientation coordinate,
+    V = 1/2 k_r (theta_j - theta0_j)^2 (``environment.rotational_stiffness``,
+    ``rotational_rest``). With A = R_ref' R_F' (R_F the task frame's world orientation) and w
+    the tool's world angular velocity, d theta = J_l(theta)^-1 A w (J_l the left Jacobian of
+    SO(3), :func:`so3_left_jacobian`), so the torque whose virtual work is -dV/dtheta' d theta
+    is M = -(J_l^-1 A)' dV/dtheta; the plant adds it to the tool's ``xfrc_applied``. Its joint
+    torque is -J_r' dV/dr, J_r the constrained rows of the task Jacobian.
 
 Sign and timing of the measured force (eqs 12-13). MuJoCo's force sensor gives the force that the
 parent body (the arm) exerts on the sensor site's body (the tool), in the site frame. It is
 rotated to the world frame with the site rotation and projected on the gradient g_i = dr_i/dp of
 each constrained coordinate with respect to the tool position p (a unit vector: from the anchor
-to the tool in the task plane or in space, or the task frame's axis), f_i = g_i' F. At rest that
+to the tool in the task plane or in space, or the task frame's axis), f_i = g_i' F; for an
+orientation coordinate, the torque sensor's reading M (about the tool site, world frame) gives the
+generalised torque conjugate to theta_j, f_j = e_j' J_l(theta)' A M (N m). At rest that
 force balances the environment's pull on the tool, so f = +k (r - L0) when the spring is
 stretched: f is the force the robot applies to the environment, dV/dr. Like a real wrist sensor
 it also sees whatever else acts on the tool body: the push while it lasts (projected on g) and
@@ -62,7 +73,7 @@ import mujoco
 import numpy as np
 
 from phforce.errors import ModelMismatchError, PhforceError
-from phforce.spec import PLANES, RobotSpec, TaskSpec, rpy_matrix
+from phforce.spec import PLANES, ROTATION_COORDINATES, RobotSpec, TaskSpec, rpy_matrix
 
 #: MuJoCo's warnings outside :func:`simulate`'s loop (which reports its own), newest last:
 #: without a handler MuJoCo writes them to MUJOCO_LOG.TXT in the working directory.
@@ -83,6 +94,7 @@ DISTANCE_TASKS = ("polar", "spherical")
 #: Task types whose constrained coordinates may be position components (axis springs).
 AXIS_TASKS = ("cartesian", "pose")
 _AXES = {"x": 0, "y": 1, "z": 2}
+_ROTATIONS = {"rx": 0, "ry": 1, "rz": 2}
 
 _DEFAULT_PHYSICS_DT_S = 0.001
 _INSTABILITY_WARNINGS = (
@@ -128,6 +140,29 @@ def rotation_vector(rot: np.ndarray) -> np.ndarray:
     if s < 1e-12:
         return 2.0 * v / w
     return (2.0 * math.atan2(s, w) / s) * v
+
+
+def _skew(v: np.ndarray) -> np.ndarray:
+    """[v]x, the cross-product matrix of a 3-vector."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def so3_left_jacobian(phi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(J_l(phi), J_l(phi)^-1), the left Jacobian of SO(3) and its inverse at the rotation vector
+    phi: d/dt exp([phi]x) = [J_l(phi) phi']x exp([phi]x), so that the angular velocity w of
+    R = exp([phi]x) (R' = [w]x R) is w = J_l(phi) phi' and phi' = J_l(phi)^-1 w. Series branches
+    below 1e-4 rad (no 0/0)."""
+    a = math.sqrt(float(phi @ phi))
+    k = _skew(phi)
+    k2 = k @ k
+    if a < 1e-4:
+        c1, c2, c3 = 0.5 - a * a / 24.0, 1.0 / 6.0 - a * a / 120.0, 1.0 / 12.0 + a * a / 720.0
+    else:
+        c1 = (1.0 - math.cos(a)) / (a * a)
+        c2 = (a - math.sin(a)) / (a**3)
+        c3 = 1.0 / (a * a) - (1.0 + math.cos(a)) / (2.0 * a * math.sin(a))
+    eye = np.eye(3)
+    return eye + c1 * k + c2 * k2, eye - 0.5 * k + c3 * k2
 
 
 def natural_task_coordinates(task: TaskSpec, pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
@@ -180,9 +215,11 @@ def self_motion_values(task: TaskSpec, q: np.ndarray, links: dict[str, np.ndarra
 
 def environment_kind(spec: RobotSpec) -> str:
     """How the plant realises the spec's environment: ``"chain"`` (a spatial tendon to the anchor,
-    r = the distance) or ``"axis"`` (ideal springs along the constrained position axes).
+    r = the distance), ``"axis"`` (ideal springs along the constrained position axes) or
+    ``"surface"`` (a pose task whose constrained coordinates include orientation coordinates rx,
+    ry, rz: axis springs plus rotational springs about them, a compliant surface).
 
-    PhforceError when the task's constrained coordinates are neither (e.g. an angle).
+    PhforceError when the task's constrained coordinates are none of these (e.g. a polar angle).
     """
     task = spec.task
     constrained = task.names[: task.m]
@@ -200,12 +237,21 @@ def environment_kind(spec: RobotSpec) -> str:
             )
         return "chain"
     if task.kind in AXIS_TASKS:
-        bad = [c for c in constrained if c not in _AXES]
+        rotations = ROTATION_COORDINATES if task.kind == "pose" else ()
+        bad = [c for c in constrained if c not in _AXES and c not in rotations]
         if bad:
             raise PhforceError(
-                f"spec '{spec.name}': the MuJoCo plant models springs along position axes only; "
-                f"constrained coordinates {bad} are orientations"
+                f"spec '{spec.name}': the MuJoCo plant models springs along position axes "
+                f"(and, for a pose task, rotational springs about rx, ry, rz) only; constrained "
+                f"coordinates {bad} are neither"
             )
+        if any(c in rotations for c in constrained):
+            if spec.environment is not None and spec.environment.rotational_stiffness is None:
+                raise PhforceError(
+                    f"spec '{spec.name}': constrained orientation coordinates need "
+                    "environment.rotational_stiffness (N m/rad)"
+                )
+            return "surface"
         return "axis"
     raise PhforceError(f"spec '{spec.name}': no MuJoCo environment for task type '{task.kind}'")
 
@@ -230,7 +276,7 @@ class Plant:
     model of the URDF.
 
     Attributes: ``model``/``data`` (MuJoCo), ``spec``, ``n``, ``m``, ``dt`` (physics step, s),
-    ``environment`` ("chain" or "axis", see :func:`environment_kind`), ``force_offset`` (d, shape
+    ``environment`` ("chain", "axis" or "surface", see :func:`environment_kind`), ``force_offset`` (d, shape
     (m,)), ``push_force`` (world frame, N), ``push_window`` ((start, end) in s, or None when off),
     ``tool_site``, ``anchor_site`` (-1 without a chain), ``tool_body``, ``frame_body`` (the task
     frame's body) (MuJoCo ids).
@@ -328,15 +374,29 @@ class Plant:
         if missing:
             raise PhforceError(f"the MuJoCo model has no body for link(s) {', '.join(missing)}")
         self._plane = PLANES[spec.task.plane]
-        self._axes = (
-            [_AXES[c] for c in spec.task.names[: self.m]] if self.environment == "axis" else []
-        )
+        springs = self.environment in ("axis", "surface")
+        constrained = spec.task.names[: self.m]
+        # (index in r, frame axis) of the constrained lengths and orientation coordinates
+        self._axes = [(k, _AXES[c]) for k, c in enumerate(constrained) if springs and c in _AXES]
+        self._rotations = [
+            (k, _ROTATIONS[c]) for k, c in enumerate(constrained) if springs and c in _ROTATIONS
+        ]
+        env = spec.environment
+        self._stiffness = np.array(env.stiffness_vector(constrained))
+        self._rest = np.array(env.rest_vector(constrained))
+        self._is_rotation = np.array([c in _ROTATIONS for c in constrained], dtype=bool)
 
         # work buffers (no allocation in the inner loop)
         self._tau = np.zeros(self.n)
         self._jacp = np.zeros((3, m_.nv))
         self._r = np.zeros(self.m)
-        self._grad = np.zeros((self.m, 3))  # dr/dp, world frame (unit rows)
+        self._grad = np.zeros((self.m, 3))  # dr/dp, world frame (unit rows; 0 for rotations)
+        # d theta/d w (J_l^-1 A) and the map of the world torque on f (J_l' A), rows of the
+        # constrained orientation coordinates (0 for lengths)
+        self._grad_rot = np.zeros((self.m, 3))
+        self._proj_rot = np.zeros((self.m, 3))
+        self._jacr = np.zeros((3, m_.nv))
+        self._moment = np.zeros(3)
         self._w = np.zeros(3)
         self._spring = np.zeros(3)
         self._qfrc_applied = d_.qfrc_applied  # view
@@ -350,6 +410,8 @@ class Plant:
         self._frame_pos = d_.xpos[self.frame_body].copy()
         self._frame_rot = d_.xmat[self.frame_body].reshape(3, 3).copy()
         self._frame_axes = [self._frame_rot[:, a].copy() for a in range(3)]
+        # A = R_ref' R_F': theta = log(A R_tool) is the rotation vector of R_ref' R (R in the frame)
+        self._rel_map = np.array(rpy_matrix(spec.task.reference_rpy)).T @ self._frame_rot.T
         self._anchor_pos = (
             d_.site_xpos[self.anchor_site].copy() if self.anchor_site >= 0 else np.zeros(3)
         )
@@ -510,16 +572,27 @@ class Plant:
             r[0] = dist
         else:
             d = tool - self._frame_pos
-            for k, a in enumerate(self._axes):
+            for k, a in self._axes:
                 axis = self._frame_axes[a]
                 r[k] = float(axis @ d)
                 grad[k] = axis
+            if self._rotations:
+                a_map = self._rel_map
+                theta = rotation_vector(a_map @ self._tool_mat.reshape(3, 3))
+                jl, jl_inv = so3_left_jacobian(theta)
+                down = jl_inv @ a_map  # d theta = J_l^-1 A w (w: world angular velocity)
+                up = jl.T @ a_map  # f_theta = J_l' A M for a world torque M (virtual work)
+                for k, j in self._rotations:
+                    r[k] = theta[j]
+                    self._grad_rot[k] = down[j]
+                    self._proj_rot[k] = up[j]
         return r
 
     def _apply(self) -> None:
         """Set qfrc_applied = tau + offset and xfrc_applied = spring + push (current kinematics)."""
         qfrc = self._qfrc_applied
-        if self._offset_active or self.environment == "axis":
+        springs = self.environment != "chain"
+        if self._offset_active or springs:
             self._constraint()
         if self._offset_active:
             self._offset_into(qfrc)
@@ -527,18 +600,23 @@ class Plant:
         else:
             qfrc[:] = self._tau
         on = self._push_k is not None and self._push_k[0] <= self._k < self._push_k[1]
-        if self.environment == "axis":
-            env = self.spec.environment
-            assert env is not None
-            spring = self._spring
+        if springs:
+            spring, moment = self._spring, self._moment
             spring[:] = 0.0
             k2, k3 = self.stiffness_poly
-            for k in range(self.m):
-                dk = self._r[k] - env.rest_length
-                spring -= (dk * (env.stiffness + dk * (k2 + dk * k3))) * self._grad[k]
+            for k, _ in self._axes:
+                dk = self._r[k] - self._rest[k]
+                spring -= (dk * (self._stiffness[k] + dk * (k2 + dk * k3))) * self._grad[k]
             xfrc = self._xfrc_tool
             # the spring acts at the tool site; xfrc_applied acts at the body's centre of mass
             xfrc[3:] = np.cross(self._tool_pos - self._tool_com, spring)
+            if self._rotations:
+                # the wrench whose virtual work is -dV/dtheta' d theta: M = -(J_l^-1 A)' dV/dtheta
+                moment[:] = 0.0
+                for k, _ in self._rotations:
+                    torque = self._stiffness[k] * (self._r[k] - self._rest[k])
+                    moment -= torque * self._grad_rot[k]
+                xfrc[3:] += moment
             xfrc[:3] = spring
             if on:
                 xfrc[:3] += self.push_force
@@ -548,10 +626,17 @@ class Plant:
             self._push_on = on
 
     def _offset_into(self, out: np.ndarray) -> None:
-        """out = J_pos' G' d = J_r' d (mj_jacSite at the current kinematics; needs _constraint)."""
-        mujoco.mj_jacSite(self.model, self.data, self._jacp, None, self.tool_site)
+        """out = J_r' d, J_r = G J_pos (+ (J_l^-1 A) J_rot for constrained orientation
+        coordinates) (mj_jacSite at the current kinematics; needs _constraint)."""
+        if not self._rotations:
+            mujoco.mj_jacSite(self.model, self.data, self._jacp, None, self.tool_site)
+            np.dot(self.force_offset, self._grad, out=self._w)
+            np.dot(self._w, self._jacp, out=out)
+            return
+        mujoco.mj_jacSite(self.model, self.data, self._jacp, self._jacr, self.tool_site)
         np.dot(self.force_offset, self._grad, out=self._w)
         np.dot(self._w, self._jacp, out=out)
+        out += (self.force_offset @ self._grad_rot) @ self._jacr
 
     def _refresh(self) -> None:
         """Forward dynamics at the current state with the forces of this instant in place."""
@@ -583,7 +668,7 @@ class Plant:
 
     # ------------------------------------------------------------------ measurements
     def offset_torque(self, out: np.ndarray | None = None) -> np.ndarray:
-        """The calibration-offset torque J_r' d = J_pos' G' d at the current kinematics."""
+        """The calibration-offset torque J_r' d at the current kinematics (:meth:`_offset_into`)."""
         if out is None:
             out = np.zeros(self.n)
         self._constraint()
@@ -607,7 +692,7 @@ class Plant:
         push (no spring force, no xfrc_applied): joint torques equal to MuJoCo's gravity torque,
         so qacc = 0 and the sensor reads the tool side's weight alone. Uses its own MjData (the
         plant's state is left alone); for payload identification (phforce.payload)."""
-        if self.environment != "axis":
+        if self.environment == "chain":
             raise PhforceError(
                 "static_raw_wrench needs an axis environment (a chain's tendon cannot be "
                 "detached from the compiled model)"
@@ -631,10 +716,17 @@ class Plant:
         return self.true_force() + self._noise
 
     def true_force(self) -> np.ndarray:
-        """The noise-free f_i = g_i' R_site s (eqs 12-13), shape (m,)."""
+        """The noise-free f (eqs 12-13), shape (m,): f_i = g_i' R_site s for a length; for an
+        orientation coordinate theta_j, the generalised torque conjugate to it, f_j = e_j' J_l(
+        theta)' A R_site t (t the torque sensor reading about the site, A = R_ref' R_F': the
+        virtual work f_j d theta_j equals that of the wrench, t' w)."""
         self._constraint()
-        np.dot(self._tool_mat.reshape(3, 3), self._force_reading, out=self._f_world)
-        return self._grad @ self._f_world
+        rot = self._tool_mat.reshape(3, 3)
+        np.dot(rot, self._force_reading, out=self._f_world)
+        f = self._grad @ self._f_world
+        if self._rotations:
+            f += self._proj_rot @ (rot @ self._torque_reading)
+        return f
 
     def tension(self) -> float:
         """The first entry of :meth:`force` (the signed tension of the chain when m = 1)."""
@@ -667,16 +759,20 @@ class Plant:
 
     def potential_energy(self) -> float:
         """The environment's energy sum_i V(r_i - L0), V(d) = 1/2 k d^2 + 1/3 k2 d^3 + 1/4 k3 d^4
-        (chain: MuJoCo's tendon length; no gravity term)."""
+        over the constrained lengths (chain: MuJoCo's tendon length), plus 1/2 k_r (theta_j -
+        theta0_j)^2 over the constrained orientation coordinates (no gravity term)."""
         env = self.spec.environment
         assert env is not None
         if self.environment == "chain":
             stretch = np.array([float(self.data.ten_length[0]) - env.rest_length])
         else:
-            stretch = self._constraint() - env.rest_length
+            stretch = self._constraint() - self._rest
         k2, k3 = self.stiffness_poly
+        lengths = stretch[~self._is_rotation]
+        rotations = stretch[self._is_rotation]
         return float(
-            np.sum(stretch**2 * (env.stiffness / 2 + stretch * (k2 / 3 + stretch * k3 / 4)))
+            np.sum(lengths**2 * (env.stiffness / 2 + lengths * (k2 / 3 + lengths * k3 / 4)))
+            + 0.5 * np.sum(self._stiffness[self._is_rotation] * rotations**2)
         )
 
     def kinetic_energy(self) -> float:

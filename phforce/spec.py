@@ -88,7 +88,13 @@ _SCHEMA: dict[str, Any] = {
         "fdot_eta0": list,
     },
     "workspace": {"q_min": list, "q_max": list, "q_seed": list},
-    "environment": {"stiffness": float, "rest_length": float, "stiffness_poly": list},
+    "environment": {
+        "stiffness": float,
+        "rest_length": float,
+        "stiffness_poly": list,
+        "rotational_stiffness": float,
+        "rotational_rest": list,
+    },
     "simulation": {
         "duration_s": float,
         "physics_dt_s": float,
@@ -196,15 +202,47 @@ class Gains:
         return tuple(self.ks * w for w in weights)
 
 
+#: Orientation coordinates of a pose task that a rotational spring may constrain.
+ROTATION_COORDINATES = ("rx", "ry", "rz")
+
+
 @dataclass(frozen=True)
 class EnvironmentSpec:
-    """The elastic chain used in simulation, fixed at the anchor: along r, with d = r - L0,
+    """The lossless environment used in simulation (eqs 3, 12-13).
+
+    Along each constrained length r_i (a chain's distance or a position axis), with d = r_i - L0:
     f = k d + k2 d^2 + k3 d^3 and V = 1/2 k d^2 + 1/3 k2 d^3 + 1/4 k3 d^4 (``stiffness_poly`` =
-    (k2, k3), default (0, 0): the linear chain V = 1/2 k d^2 of eq 12)."""
+    (k2, k3), default (0, 0): the linear chain V = 1/2 k d^2 of eq 12). About each constrained
+    orientation coordinate theta_j of a pose task (a component of the rotation vector of R_ref' R):
+    a linear rotational spring, V = 1/2 k_r (theta_j - theta0_j)^2 and f = k_r (theta_j -
+    theta0_j) (N m: the generalised torque conjugate to theta_j), with k_r =
+    ``rotational_stiffness`` and theta0 = ``rotational_rest`` (one per orientation coordinate, in
+    the order of task.constrained).
+    """
 
     stiffness: float
     rest_length: float
     stiffness_poly: tuple[float, float] = (0.0, 0.0)
+    rotational_stiffness: float | None = None
+    rotational_rest: tuple[float, ...] = ()
+
+    def stiffness_vector(self, constrained: tuple[str, ...]) -> tuple[float, ...]:
+        """The linear stiffness of each constrained coordinate: k (N/m) for a length, k_r
+        (N m/rad) for an orientation coordinate."""
+        kr = self.rotational_stiffness
+        return tuple(
+            float(kr) if c in ROTATION_COORDINATES and kr is not None else self.stiffness
+            for c in constrained
+        )
+
+    def rest_vector(self, constrained: tuple[str, ...]) -> tuple[float, ...]:
+        """The rest value of each constrained coordinate: L0 (m) for a length, theta0_j (rad)
+        for an orientation coordinate."""
+        rest = iter(self.rotational_rest)
+        return tuple(
+            next(rest, 0.0) if c in ROTATION_COORDINATES else self.rest_length
+            for c in constrained
+        )
 
     def force(self, stretch: float) -> float:
         """f(d) = k d + k2 d^2 + k3 d^3, N (d = r - L0, m)."""
@@ -614,6 +652,39 @@ def _monitor(t: dict[str, Any], env: EnvironmentSpec | None, m: int, where: str)
     return MonitorSpec(stiffness, offset, tols[0], tols[1])
 
 
+def _rotational_springs(
+    e: dict[str, Any], task: TaskSpec, where: str
+) -> tuple[float | None, tuple[float, ...]]:
+    """[environment] rotational_stiffness (N m/rad) and rotational_rest (rad): required when the
+    task constrains orientation coordinates (a pose task's rx, ry, rz), refused otherwise."""
+    rotations = [c for c in task.constrained if task.kind == "pose" and c in ROTATION_COORDINATES]
+    if not rotations:
+        for key in ("rotational_stiffness", "rotational_rest"):
+            if key in e:
+                raise SpecError(
+                    f"environment.{key}",
+                    "the task constrains no orientation coordinate (rx, ry, rz of a pose task); "
+                    "remove it",
+                    where,
+                )
+        return None, ()
+    if "rotational_stiffness" not in e:
+        raise SpecError(
+            "environment.rotational_stiffness",
+            f"missing: task.constrained names orientation coordinates {rotations}; give the "
+            "rotational springs' stiffness (N m/rad)",
+            where,
+        )
+    kr = _positive(e["rotational_stiffness"], "environment.rotational_stiffness", where)
+    field = "environment.rotational_rest"
+    rest = _floats(e.get("rotational_rest", [0.0] * len(rotations)), field, where, len(rotations))
+    if not all(abs(v) < math.pi for v in rest):
+        raise SpecError(
+            field, "entries must lie within +-pi rad (rotation-vector components)", where
+        )
+    return kr, rest
+
+
 def rpy_matrix(rpy: tuple[float, ...]) -> tuple[tuple[float, ...], ...]:
     """R = Rz(yaw) Ry(pitch) Rx(roll), the URDF convention, as nested tuples (row-major)."""
     cr, sr = math.cos(rpy[0]), math.sin(rpy[0])
@@ -929,6 +1000,7 @@ def load_spec(spec: str | Path) -> RobotSpec:
             _floats(  # type: ignore[arg-type]
                 e.get("stiffness_poly", [0.0, 0.0]), "environment.stiffness_poly", where, 2
             ),
+            *_rotational_springs(e, task, where),
         )
 
     sim = None

@@ -220,10 +220,10 @@ def test_push_is_added_to_the_spring_wrench():
     assert seen == [False, False, True, True, False, False]
 
 
-def test_plant_refuses_constrained_orientation():
+def test_plant_refuses_constrained_orientation_without_rotational_stiffness():
     spec = load_spec("ur5")
     task = dataclasses.replace(spec.task, order=(3, 0, 1, 2, 4, 5))  # r = rx
-    with pytest.raises(PhforceError, match="orientations"):
+    with pytest.raises(PhforceError, match="rotational_stiffness"):
         Plant(dataclasses.replace(spec, task=task))
 
 
