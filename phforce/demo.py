@@ -131,11 +131,16 @@ def run_metrics(spec: RobotSpec, sim: SimResult, band: float = 0.01) -> RunMetri
 
 
 def target_configuration(spec: RobotSpec, ref: Reference) -> np.ndarray:
-    """q at the target x* = [L0 + f*/k; s*]: zero initial force and angle errors (section V)."""
+    """q at the target x* = [r0 + f*/k; s*] (r0 and k each constrained coordinate's rest value
+    and stiffness: L0 and k, or theta0 and k_r): zero initial force and angle errors (section V).
+    """
     env = spec.environment
     if env is None:
         raise PhforceError(f"spec {spec.name} has no [environment]; the demo needs one")
-    r_star = env.rest_length + np.array(spec.f_star) / env.stiffness
+    constrained = spec.task.constrained
+    r_star = np.array(env.rest_vector(constrained)) + np.array(spec.f_star) / np.array(
+        env.stiffness_vector(constrained)
+    )
     return ref.inverse_task(np.concatenate([r_star, spec.s_star]), np.array(spec.q_seed))
 
 
