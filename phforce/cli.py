@@ -399,6 +399,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def cmd_verify(args: argparse.Namespace) -> int:
     """Check the passivity proof of the compiled controller on one spec; report (verify.py)."""
+    from phforce.envelope import ENVELOPES
     from phforce.verify import VerifyOptions, run_verify, write_json, write_report
 
     spec = _load_checked(args.spec)
@@ -413,6 +414,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
         workers=_at_least(args.workers, 1, "--workers"),
         executor=args.executor,
         address=args.address,
+        envelope_scenarios=ENVELOPES[args.envelope](spec),
     )
     doc = run_verify(spec, opts, console)
     if json_path is not None:
@@ -555,6 +557,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="envelope executor (dask, ray: optional extras)",
     )
     v.add_argument("--address", help="dask scheduler / ray cluster address")
+    v.add_argument(
+        "--envelope",
+        default="default",
+        choices=("default", "full"),
+        help="envelope grid: default (120 runs) or full (200 runs, every case compared with the "
+        "law alone; phforce/envelope.py)",
+    )
     v.set_defaults(func=cmd_verify)
     return p
 

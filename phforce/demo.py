@@ -47,15 +47,30 @@ class RunMetrics:
     position_error_final_mm: float = 0.0
     #: |s - s*| of the self-motion coordinates (redundant arms), deg; 0 when there are none
     self_motion_error_final_deg: float = 0.0
+    #: |f_i - f*_i| of each constrained coordinate (N for a length, N m for an orientation)
+    force_errors_final: tuple[float, ...] = ()
 
-    def as_dict(self) -> dict[str, float | None]:
+    def as_dict(self) -> dict[str, float | tuple[float, ...] | None]:
         """JSON-ready form."""
         return dict(self.__dict__)
 
 
 def force_error(spec: RobotSpec, sim: SimResult) -> np.ndarray:
-    """|f - f*| at every servo sample (first constrained direction's norm over m)."""
+    """|f - f*| at every servo sample (the norm over the m constrained coordinates)."""
     return np.linalg.norm(sim.f - np.array(spec.f_star), axis=1)
+
+
+def force_errors(spec: RobotSpec, sim: SimResult) -> np.ndarray:
+    """|f_i - f*_i| at every servo sample, shape (samples, m): one column per constrained
+    coordinate (N for a length, N m for an orientation coordinate)."""
+    return np.abs(sim.f - np.array(spec.f_star))
+
+
+def force_unit(name: str) -> str:
+    """The unit of f for the constrained coordinate ``name``: N m for an angle, else N."""
+    from phforce.spec import is_angular
+
+    return "N m" if is_angular(name) else "N"
 
 
 def _free_split(spec: RobotSpec) -> tuple[list[int], list[int]]:
@@ -127,6 +142,7 @@ def run_metrics(spec: RobotSpec, sim: SimResult, band: float = 0.01) -> RunMetri
         max_force_error_after_push_N=float(err[after].max()) if after.any() else 0.0,
         position_error_final_mm=float(position_error_mm(spec, sim)[last].mean()),
         self_motion_error_final_deg=float(self_motion_error_deg(spec, sim)[last].mean()),
+        force_errors_final=tuple(float(v) for v in force_errors(spec, sim)[last].mean(axis=0)),
     )
 
 
@@ -338,6 +354,13 @@ def run_demo(
         "workspace cond(J) below safety.cond_J_max": workspace.passed,
     }
 
+    if spec.m > 1:  # each constrained coordinate in its own unit
+        for name, err, target in zip(
+            spec.task.constrained, rob.force_errors_final, spec.f_star, strict=True
+        ):
+            goals[f"robust |f_{name} - f*_{name}| <= 1 % |f*_{name}| (last second)"] = (
+                err <= 0.01 * abs(target)
+            )
     if _free_split(spec)[1]:
         goals["robust |s - s*| <= 1 mm (free positions)"] = rob.position_error_final_mm <= 1.0
     if spec.task.self_motion:
@@ -359,6 +382,14 @@ def run_demo(
         f"{std.force_error_final_N:.4g} N",
         f"{rob.force_error_final_N:.4g} N",
     )
+    if spec.m > 1:
+        for i, name in enumerate(spec.task.constrained):
+            unit = force_unit(name)
+            table.add_row(
+                f"final |f_{name} - f*_{name}| (mean, last 1 s; f* = {spec.f_star[i]:g} {unit})",
+                f"{std.force_errors_final[i]:.4g} {unit}",
+                f"{rob.force_errors_final[i]:.4g} {unit}",
+            )
     table.add_row(
         "final angle error (mean, last 1 s)",
         f"{std.angle_error_final_deg:.4g} deg",

@@ -127,13 +127,14 @@ def _with_period(spec: RobotSpec, period_s: float, physics_dt_s: float) -> Robot
 
 def initial_state(spec: RobotSpec, ref: Reference) -> np.ndarray:
     """q at x* + [0.3 f*/k; 5 deg] (1 cm for a free length): the start of the runs
-    (x* = [L0 + f*/k; s*])."""
+    (x* = [r0 + f*/k; s*], r0 and k each constrained coordinate's rest value and stiffness)."""
     env = spec.environment
     if env is None:
         raise PhforceError(f"spec {spec.name} has no [environment] (needed here)")
     f_star = np.array(spec.f_star)
-    r_star = env.rest_length + f_star / env.stiffness
-    x0 = np.concatenate([r_star + 0.3 * f_star / env.stiffness, np.array(spec.s_star)])
+    k = np.array(env.stiffness_vector(spec.task.constrained))
+    r_star = np.array(env.rest_vector(spec.task.constrained)) + f_star / k
+    x0 = np.concatenate([r_star + 0.3 * f_star / k, np.array(spec.s_star)])
     # free coordinates: 5 deg for an angle, 1 cm for a length (pose, cartesian tasks)
     names = getattr(spec.task, "names", ("distance",) + ("angle",) * (len(x0) - 1))
     for i in range(spec.m, len(x0)):
@@ -159,19 +160,23 @@ def storage(
         raise PhforceError(f"spec {spec.name} has no [environment]")
     m = spec.m
     g = spec.gains
-    big_k, k = g.kf + 1.0, env.stiffness
+    big_k = g.kf + 1.0
+    k = np.array(env.stiffness_vector(spec.task.constrained))
+    rest = np.array(env.rest_vector(spec.task.constrained))
     f_star, s_star = np.array(spec.f_star), np.array(spec.s_star)
-    f = k * (x[:, :m] - env.rest_length)
+    f = k * (x[:, :m] - rest)
     fe, se = f - f_star, x[:, m:] - s_star
-    U = big_k / (2 * k) * np.sum(fe**2, axis=1) + 0.5 * g.ks * np.sum(se**2, axis=1)
+    U = 0.5 * big_k * np.sum(fe**2 / k, axis=1) + 0.5 * g.ks * np.sum(se**2, axis=1)
     du = np.concatenate([big_k * fe, g.ks * se], axis=1)
     if law == "robust":
         z = pi + g.kpi * du
         J = 0.5 * np.sum(z**2, axis=1) + U + np.sum((sigma - d) ** 2, axis=1) / (2 * g.ksigma)
         P = g.kpi * np.einsum("ni,nij,nj->n", du, T, du) + np.einsum("ni,nij,nj->n", z, C_sym, z)
         return J, P
-    r_star = env.rest_length + f_star / k
-    J = 0.5 * np.sum(pi**2, axis=1) + U - (x[:, :m] - r_star) @ d + float(d @ d) / (2 * big_k * k)
+    r_star = rest + f_star / k
+    J = 0.5 * np.sum(pi**2, axis=1) + U - (x[:, :m] - r_star) @ d + float(np.sum(d * d / k)) / (
+        2 * big_k
+    )
     P = np.einsum("ni,nij,nj->n", pi, C_sym, pi)
     return J, P
 

@@ -5,13 +5,15 @@ Each scenario runs the compiled law (``phf_step`` at the spec's servo period) on
 the discrete-time study (x* + [0.3 f*/k; 5 deg] at rest, sigma = 0; x* the target of the scenario's
 environment) and varies:
 
-* the environment stiffness, ``stiffness_factor`` x the spec's (the target r* = L0 + f*/k moves;
+* the environment stiffness, ``stiffness_factor`` x the spec's (the linear and the rotational
+  springs alike; the target r* = r0 + f*/k moves;
   when it is out of the arm's reach the run starts from the nominal target and is reported
   ``reachable = False``);
 * force-sensor noise, Gaussian with standard deviation ``noise_N`` added to every force sample the
   controller sees (fixed seed);
 * a measurement delay of ``delay_samples`` servo samples (q, qdot and f);
-* the calibration error d (eq 22), ``force_offset_N``;
+* the calibration error d (eq 22): the spec's d scaled to first entry ``force_offset_N`` (m > 1:
+  the other entries in proportion; ``force_offset_N`` on every entry when the spec has no d);
 * a push at the tool, ``push_N`` (magnitude, N, along the spec's ``push_force`` direction or the
   base frame's x axis when the spec has none) for ``push_duration_s`` from 40 % of the run;
 * the plant's joint damping, ``damping_factor`` x the spec's B (the law keeps the spec's B).
@@ -25,6 +27,12 @@ tau_max on all but :data:`SATURATED_FRACTION` of its steps (the bound acts trans
 regression of the limits (:func:`limits_regressions`); one whose law alone needs more than tau_max
 on more steps than that converges only with torques the actuators do not have, and is reported,
 not counted.
+
+Two grids: :func:`default_scenarios` (120 runs, ``phforce verify``'s default) and
+:func:`full_scenarios` (200 runs, ``phforce verify --envelope full``: stiffness 0.1x-10x, damping
+0.25x-4x, a 60 N push for 0.1 s, a delay of 0-1 sample, noise 0-0.1 N), whose runs also make the
+law-alone run wherever a limit acted (``compare_without_limits``), so that every case says whether
+it converges without the limits.
 
 A run has converged when it did not diverge and, over its last second, the mean |f - f*| (the true
 chain force) is at most 1 % of |f*| and the mean |s - s*| at most 1 deg.
@@ -91,6 +99,8 @@ class Scenario:
     push_N: float = 0.0
     push_duration_s: float = 0.0
     damping_factor: float = 1.0
+    #: run the law alone (every limit off) wherever a limit acted, converged or not
+    compare_without_limits: bool = False
 
 
 @dataclass(frozen=True)
@@ -151,6 +161,50 @@ def default_scenarios(spec: RobotSpec, law: str = "robust") -> list[Scenario]:
     return out
 
 
+#: The full grid (:func:`full_scenarios`): stiffness and damping factors, the push (N, s), delays
+#: (samples) and sensor noise (N).
+FULL_STIFFNESS_FACTORS = (0.1, 0.3, 1.0, 3.0, 10.0)
+FULL_DAMPING_FACTORS = (0.25, 0.5, 1.0, 2.0, 4.0)
+FULL_PUSH = (60.0, 0.1)
+FULL_DELAYS = (0, 1)
+FULL_NOISE_N = (0.0, 0.1)
+
+
+def full_scenarios(spec: RobotSpec, law: str = "robust") -> list[Scenario]:
+    """Every combination of :data:`FULL_STIFFNESS_FACTORS`, :data:`FULL_DAMPING_FACTORS`, no push
+    or :data:`FULL_PUSH` (along the spec's push direction), :data:`FULL_DELAYS` and
+    :data:`FULL_NOISE_N`, at the spec's calibration error (4 N when it has none): 200 runs, each
+    compared with the law alone wherever a limit acted."""
+    sim = spec.simulation
+    d0 = float(sim.force_offset[0]) if sim is not None and sim.force_offset else 0.0
+    d0 = d0 if d0 != 0.0 else 4.0
+    out = []
+    for k in FULL_STIFFNESS_FACTORS:
+        for b in FULL_DAMPING_FACTORS:
+            for push_n, dur in ((0.0, 0.0), FULL_PUSH):
+                for delay in FULL_DELAYS:
+                    for noise in FULL_NOISE_N:
+                        out.append(
+                            Scenario(k, noise, delay, d0, law, len(out), push_n, dur, b, True)
+                        )
+    return out
+
+
+#: The grids ``phforce verify --envelope`` chooses from.
+ENVELOPES: dict[str, Callable[[RobotSpec], list[Scenario]]] = {
+    "default": default_scenarios,
+    "full": full_scenarios,
+}
+
+
+def _offset(spec_offset: tuple[float, ...], first: float, m: int) -> tuple[float, ...]:
+    """The calibration error of a scenario: the spec's d scaled to first entry ``first`` (every
+    entry ``first`` when the spec's d is 0 or its first entry is)."""
+    if len(spec_offset) == m and spec_offset[0] != 0.0:
+        return tuple(float(v) * first / spec_offset[0] for v in spec_offset)
+    return (float(first),) * m
+
+
 def _closed_loop(
     spec: RobotSpec, plant_kwargs: dict[str, Any], ctrl: Any, scenario: Scenario, q0: np.ndarray,
     duration_s: float,
@@ -199,10 +253,17 @@ def run_scenario(
     m = spec.m
     ref = Reference(spec)
     nominal_q0 = initial_state(spec, ref)
+    kr = env.rotational_stiffness
     spec = dataclasses.replace(
         spec,
-        environment=dataclasses.replace(env, stiffness=env.stiffness * scenario.stiffness_factor),
-        simulation=dataclasses.replace(sim, force_offset=(scenario.force_offset_N,) * m),
+        environment=dataclasses.replace(
+            env,
+            stiffness=env.stiffness * scenario.stiffness_factor,
+            rotational_stiffness=None if kr is None else kr * scenario.stiffness_factor,
+        ),
+        simulation=dataclasses.replace(
+            sim, force_offset=_offset(sim.force_offset, scenario.force_offset_N, m)
+        ),
     )
     reachable, message = True, ""
     try:
@@ -249,7 +310,7 @@ def run_scenario(
     f_err_alone = sat_alone = math.nan
     if not (limited or faults or diverged):  # no limit acted: the step was the law throughout
         converged_alone, f_err_alone, sat_alone = converged, f_err, 0.0
-    elif not converged:
+    elif not converged or scenario.compare_without_limits:
         alone = CController(Path(lib_path), spec.name, scenario.law)
         alone.unlimited()
         res_alone, _, _ = _closed_loop(spec, plant_kwargs, alone, scenario, q0, duration_s)
@@ -370,6 +431,9 @@ class EnvelopeResult:
                 r.converged_without_limits is True and not r.converged for r in self.results
             ),
             "limits_regressions": len(limits_regressions(self.results)),
+            # the law alone: runs where its outcome is known (made, or the same run as shipped)
+            "law_alone_known": sum(r.converged_without_limits is not None for r in self.results),
+            "law_alone_converged": sum(r.converged_without_limits is True for r in self.results),
             "runs": len(self.results),
             "rows": [r.as_dict() for r in self.results],
         }

@@ -276,10 +276,10 @@ class Plant:
     model of the URDF.
 
     Attributes: ``model``/``data`` (MuJoCo), ``spec``, ``n``, ``m``, ``dt`` (physics step, s),
-    ``environment`` ("chain", "axis" or "surface", see :func:`environment_kind`), ``force_offset`` (d, shape
-    (m,)), ``push_force`` (world frame, N), ``push_window`` ((start, end) in s, or None when off),
-    ``tool_site``, ``anchor_site`` (-1 without a chain), ``tool_body``, ``frame_body`` (the task
-    frame's body) (MuJoCo ids).
+    ``environment`` ("chain", "axis" or "surface", see :func:`environment_kind`),
+    ``force_offset`` (d, shape (m,)), ``push_force`` (world frame, N), ``push_window`` ((start,
+    end) in s, or None when off), ``tool_site``, ``anchor_site`` (-1 without a chain),
+    ``tool_body``, ``frame_body`` (the task frame's body) (MuJoCo ids).
     """
 
     def __init__(

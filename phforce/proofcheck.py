@@ -214,9 +214,15 @@ def _rel(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def spring_force(spec: RobotSpec, ref: Reference, q: np.ndarray, qdot: np.ndarray) -> tuple:
-    """Chain force f = k (r - L0) and its true rate k rdot at (q, qdot) (spec's environment)."""
+    """Environment force f = k (r - r0) and its true rate k rdot at (q, qdot) (spec's
+    environment: k and r0 per constrained coordinate, a length's or a rotational spring's)."""
     env = spec.environment
-    k, rest = (env.stiffness, env.rest_length) if env else (300.0, 0.0)
+    names = spec.task.constrained
+    k, rest = (
+        (np.array(env.stiffness_vector(names)), np.array(env.rest_vector(names)))
+        if env
+        else (300.0, 0.0)
+    )
     x, J, _ = ref.task(q)
     m = spec.m
     return k * (x[:m] - rest), k * (J @ qdot)[:m]
@@ -414,8 +420,9 @@ def sample_batch(spec: RobotSpec, samples: int, seed: int = 0) -> BatchStates:
     """States for the verifier, drawn with ``seed``.
 
     q uniform in [q_min, q_max]; qdot ~ N(0, 1) rad/s (so p = M qdot); f uniform in f* +- s;
-    the local stiffness d2V/dr2 log-uniform in [0.1, 10] x the spec's (300 N/m without an
-    [environment]); sigma ~ N(0, s/2); d uniform in +- s/2, with s = max(1, max |f*|). Drawing
+    the local stiffness d2V/dr2 log-uniform in [0.1, 10] x the spec's (per constrained
+    coordinate, N/m or N m/rad; 300 N/m without an [environment]); sigma ~ N(0, s/2); d uniform
+    in +- s/2, with s = max(1, max |f*|). Drawing
     f and the stiffness independently of r samples every lossless environment (Assumption 1):
     the proof only uses f = dV/dr' and fdot = d2V/dr2 rdot at the state.
     """
@@ -424,7 +431,8 @@ def sample_batch(spec: RobotSpec, samples: int, seed: int = 0) -> BatchStates:
     lo, hi = np.array(spec.q_min), np.array(spec.q_max)
     f_star = np.array(spec.f_star)
     scale = max(1.0, float(np.max(np.abs(f_star))))
-    k_nom = spec.environment.stiffness if spec.environment is not None else 300.0
+    env = spec.environment
+    k_nom = np.array(env.stiffness_vector(spec.task.constrained)) if env is not None else 300.0
     return BatchStates(
         q=rng.uniform(lo, hi, (samples, n)),
         qdot=rng.normal(size=(samples, n)),

@@ -80,6 +80,29 @@ def test_default_grid_spans_the_issue_s_ranges(spec):
     assert {s.damping_factor for s in grid if s.push_N > 0} == {0.25, 0.5, 1.0, 2.0, 4.0}
 
 
+def test_full_grid_spans_the_robustness_ranges(spec):
+    grid = en.full_scenarios(spec)
+    assert len(grid) >= 200 and len({s.seed for s in grid}) == len(grid)
+    ks = {s.stiffness_factor for s in grid}
+    assert min(ks) == 0.1 and max(ks) == 10.0 and 1.0 in ks
+    assert {s.damping_factor for s in grid} == {0.25, 0.5, 1.0, 2.0, 4.0}
+    assert {(s.push_N, s.push_duration_s) for s in grid} == {(0.0, 0.0), (60.0, 0.1)}
+    assert {s.delay_samples for s in grid} == {0, 1}
+    assert {s.noise_N for s in grid} == {0.0, 0.1}
+    assert all(s.compare_without_limits for s in grid)
+    assert en.ENVELOPES["full"] is en.full_scenarios
+    # every combination once
+    keys = {(s.stiffness_factor, s.damping_factor, s.push_N, s.delay_samples, s.noise_N)
+            for s in grid}  # fmt: skip
+    assert len(keys) == len(grid)
+
+
+def test_calibration_error_of_a_scenario_keeps_the_spec_s_proportions():
+    assert en._offset((4.0, 0.1, -0.1), 10.0, 3) == pytest.approx((10.0, 0.25, -0.25))
+    assert en._offset((0.0,), 4.0, 1) == (4.0,)
+    assert en._offset((4.0,), 2.0, 1) == (2.0,)
+
+
 def test_push_and_damping_axes_act_on_the_plant(spec, lib):
     quiet = en.run_scenario(str(spec.path), str(lib), en.Scenario(1.0, 0.0, 0, 4.0), 3.0)
     push = en.Scenario(1.0, 0.0, 0, 4.0, push_N=40.0, push_duration_s=0.05)
