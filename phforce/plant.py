@@ -396,6 +396,7 @@ class Plant:
         self._grad_rot = np.zeros((self.m, 3))
         self._proj_rot = np.zeros((self.m, 3))
         self._jacr = np.zeros((3, m_.nv))
+        self._rot_at = np.full(9, np.nan)  # tool orientation of _grad_rot/_proj_rot (none yet)
         self._moment = np.zeros(3)
         self._w = np.zeros(3)
         self._spring = np.zeros(3)
@@ -576,7 +577,8 @@ class Plant:
                 axis = self._frame_axes[a]
                 r[k] = float(axis @ d)
                 grad[k] = axis
-            if self._rotations:
+            if self._rotations and not np.array_equal(self._tool_mat, self._rot_at):
+                self._rot_at[:] = self._tool_mat  # the orientation the rows below belong to
                 a_map = self._rel_map
                 theta = rotation_vector(a_map @ self._tool_mat.reshape(3, 3))
                 jl, jl_inv = so3_left_jacobian(theta)
@@ -608,8 +610,11 @@ class Plant:
                 dk = self._r[k] - self._rest[k]
                 spring -= (dk * (self._stiffness[k] + dk * (k2 + dk * k3))) * self._grad[k]
             xfrc = self._xfrc_tool
-            # the spring acts at the tool site; xfrc_applied acts at the body's centre of mass
-            xfrc[3:] = np.cross(self._tool_pos - self._tool_com, spring)
+            # the spring acts at the tool site; xfrc_applied acts at the body's centre of mass:
+            # the torque (p_site - p_com) x F about it
+            c0, c1, c2 = self._tool_pos - self._tool_com
+            s0, s1, s2 = spring
+            xfrc[3], xfrc[4], xfrc[5] = c1 * s2 - c2 * s1, c2 * s0 - c0 * s2, c0 * s1 - c1 * s0
             if self._rotations:
                 # the wrench whose virtual work is -dV/dtheta' d theta: M = -(J_l^-1 A)' dV/dtheta
                 moment[:] = 0.0
