@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from phforce.codegen.build import compile_shared
-from phforce.demo import simulate_law, target_configuration
+from phforce.demo import run_metrics, simulate_law, target_configuration
 from phforce.errors import PhforceError, SpecError
 from phforce.export import plant_xml
 from phforce.paths import generated_dir
@@ -179,3 +179,7 @@ def test_robust_law_regulates_each_constrained_coordinate(spec, lib):
     last = run.t >= run.t[-1] - 1.0
     err = np.abs(run.f[last] - np.array(spec.f_star)).max(axis=0)
     assert np.all(err <= 0.01 * np.abs(np.array(spec.f_star))), err
+    # the demo's per-coordinate figures are the means of the same errors
+    per = run_metrics(short, run).force_errors_final
+    want = np.abs(run.f[last] - np.array(spec.f_star)).mean(axis=0)
+    np.testing.assert_allclose(per, want, rtol=1e-12)
