@@ -160,3 +160,19 @@ def test_a_case_whose_law_alone_lives_beyond_tau_max_is_not_a_regression():
     transient, beyond = result(False, True, 0.01), result(False, True, 0.4)
     rows = [transient, beyond, result(True, None, float("nan")), result(False, False, 0.0)]
     assert en.limits_regressions(rows) == [transient]
+
+
+@pytest.mark.parametrize(("grid", "runs"), [("default", 120), ("full", 200)])
+def test_verify_cli_runs_the_chosen_grid(monkeypatch, grid, runs):
+    import phforce.verify as verify_module
+    from phforce.cli import main
+
+    seen = {}
+
+    def fake_verify(spec, opts, console):
+        seen["scenarios"] = opts.envelope_scenarios
+        return {"passed": True}
+
+    monkeypatch.setattr(verify_module, "run_verify", fake_verify)
+    assert main(["verify", "planar_elbow", "--envelope", grid]) == 0
+    assert len(seen["scenarios"]) == runs
