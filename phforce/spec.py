@@ -625,13 +625,21 @@ def _safety(
     return SafetySpec(cond, force_range, sigma_max, tau_max, tau_rate_max, safe_damping)
 
 
-def _monitor(t: dict[str, Any], env: EnvironmentSpec | None, m: int, where: str) -> MonitorSpec:
-    """The [monitor] table with its documented defaults."""
-    k_default = env.stiffness if env is not None else DEFAULT_MONITOR_STIFFNESS
+def _monitor(
+    t: dict[str, Any], env: EnvironmentSpec | None, constrained: tuple[str, ...], where: str
+) -> MonitorSpec:
+    """The [monitor] table with its documented defaults (the stiffness: each constrained
+    coordinate's environment stiffness, N/m or N m/rad)."""
+    m = len(constrained)
+    k_default = (
+        env.stiffness_vector(constrained)
+        if env is not None
+        else (DEFAULT_MONITOR_STIFFNESS,) * m
+    )
     stiffness = (
         _floats(t["stiffness"], "monitor.stiffness", where, m)
         if "stiffness" in t
-        else (k_default,) * m
+        else tuple(k_default)
     )
     if not all(k > 0 for k in stiffness):
         raise SpecError("monitor.stiffness", "entries must be > 0", where)
@@ -1046,7 +1054,7 @@ def load_spec(spec: str | Path) -> RobotSpec:
             raise SpecError("simulation.push_time_s", "push must lie inside the run", where)
 
     safety = _safety(raw.get("safety", {}), urdf, tuple(joints), damping, task.m, where)
-    monitor = _monitor(raw.get("monitor", {}), env, task.m, where)
+    monitor = _monitor(raw.get("monitor", {}), env, task.constrained, where)
     estimator = _estimator(sv, cutoff, monitor.stiffness, task.m, where)
 
     return RobotSpec(
