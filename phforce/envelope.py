@@ -178,7 +178,7 @@ def full_scenarios(spec: RobotSpec, law: str = "robust") -> list[Scenario]:
     sim = spec.simulation
     d0 = float(sim.force_offset[0]) if sim is not None and sim.force_offset else 0.0
     d0 = d0 if d0 != 0.0 else 4.0
-    out = []
+    out: list[Scenario] = []
     for k in FULL_STIFFNESS_FACTORS:
         for b in FULL_DAMPING_FACTORS:
             for push_n, dur in ((0.0, 0.0), FULL_PUSH):
