@@ -33,7 +33,7 @@ LIMIT_FLAGS = {1: "PHF_LIMIT_TAU", 2: "PHF_LIMIT_RATE", 4: "PHF_LIMIT_SIGMA", 8:
 PHF_MAX_N = 8
 PHF_MAX_M = 8
 #: PHF_ABI_VERSION of runtime/include/phforce.h: the phf_model layout this binding reads.
-PHF_ABI_VERSION = 2
+PHF_ABI_VERSION = 3
 
 
 def status_name(status: int) -> str:
@@ -189,6 +189,8 @@ class CController:
         L.phf_get_estimator.restype = ctypes.c_void_p
         L.phf_cond_J.argtypes = [ctypes.c_void_p]
         L.phf_cond_J.restype = ctypes.c_double
+        L.phf_eig_warm_steps.argtypes = [ctypes.c_void_p]
+        L.phf_eig_warm_steps.restype = ctypes.c_longlong
         L.phf_energy.argtypes = [ctypes.c_void_p, _DP, _DP, _DP, _DP, _DP, _DP, _DP, _DP, _DP]
         L.phf_monitor_init.argtypes = [ctypes.POINTER(Monitor), ctypes.c_void_p]
         L.phf_monitor_update.argtypes = [
@@ -481,6 +483,11 @@ class CController:
     def cond_J(self) -> float:
         """cond_2(J) at the last step's q (phf_cond_J)."""
         return float(self.lib.phf_cond_J(self._ctrl))
+
+    @property
+    def eig_warm_steps(self) -> int:
+        """Steps since init/reset that kept the warm-started eigensolver (phf_eig_warm_steps)."""
+        return int(self.lib.phf_eig_warm_steps(self._ctrl))
 
     def energy(
         self,

@@ -65,8 +65,10 @@ extern "C" {
  * phf_model and of the structs it points to. Generated code stores the value it was emitted for in
  * phf_model.abi_version (its first field); phf_init() and phf_monitor_init() refuse a model with
  * another value (PHF_ERR_ABI) and phf_work_size() returns 0 for it: regenerate that robot's C.
+ * A change of the calling convention of a phf_model function (the arguments phf_step() passes
+ * to it) also changes the version: 3 passes step_factor its warm-start bases (arg[1], res[3]).
  */
-#define PHF_ABI_VERSION 2
+#define PHF_ABI_VERSION 3
 
 /** Largest supported number of joints, constrained directions and parameters. */
 #define PHF_MAX_N 8
@@ -170,10 +172,17 @@ typedef struct {
      * Optional (NULL: phf_step() evaluates jacobian, computes the conditioning bound and then
      * calls law): phf_step()'s robust law in two stages that share one evaluation and
      * factorisation of the model at q (kernels-path models, phforce_kernels_law.h).
-     * step_factor(q) -> (J (n*n, column-major), x (n), cond (1)) writes what jacobian writes and
-     * the same bound on cond_2(J) that phf_step() computes otherwise (bit-identical where the
-     * compiler fuses no multiply-adds, as under -std=c99), keeps the factors in the work and
-     * returns PHF_FACTOR_*. step_law has law's signature and result and
+     * step_factor(q, basis0) -> (J (n*n, column-major), x (n), cond (1), basis) writes what
+     * jacobian writes and the same bound on cond_2(J) that phf_step() computes otherwise
+     * (bit-identical where the compiler fuses no multiply-adds, as under -std=c99, when basis0 is
+     * NULL), keeps the factors in the work and returns PHF_FACTOR_*. basis0 (2 n^2 doubles, or
+     * NULL for the cold solve) is the previous call's basis: the eigenvectors of A = J M^-1 J'
+     * and of J'J there, from which the eigensolver is warm-started (PHF_WARM_SWEEPS sweeps; the
+     * cold fixed-sweep solve where that leaves a residual above PHF_WARM_TOL:
+     * phforce_kernels_law.h); basis (2 n^2 + 1 doubles, or NULL) gets this call's, then 1.0
+     * where the warm result was kept, 0.0 where the cold solve ran; both may be the same
+     * buffer. A warm-started bound and law agree with the cold ones to rounding, not bit for
+     * bit. step_law has law's signature and result and
      * finishes it from those factors: call it only right after a PHF_FACTOR_READY step_factor at
      * the same q, with the same work and nothing evaluated in between.
      */
@@ -249,6 +258,11 @@ typedef struct {
     double cond_J;               /**< cond_2(J) at the last step's q (0 before the first) */
     phf_sensor_mount sensor;     /**< the wrist sensor's pose on the tool (phf_step_wrench) */
     phf_payload payload;         /**< the payload and bias it compensates (phf_step_wrench) */
+    /** phf_step's eigenbases for step_factor's warm start ([V, U], then the kept flag) */
+    double eig_basis[2 * PHF_MAX_N * PHF_MAX_N + 1];
+    int eig_have_basis;          /**< 1 when eig_basis is from the previous step (0 after a
+                                      fault, phf_init() and phf_reset(): the next step is cold) */
+    long long eig_warm_steps;    /**< steps whose warm-started eigensolver result was kept */
     const double **arg;          /**< work: CasADi argument pointers */
     double **res;                /**< work: CasADi result pointers */
     phf_int *iw;                 /**< work: CasADi integer work */
@@ -414,6 +428,12 @@ const double *phf_fdot(const phf_controller *c);
  * n <= 2 in closed form; n > 2 an upper bound by a fixed-sweep Jacobi eigensolver on J'J and
  * Weyl's inequality, equal to cond_2(J) to the rounding of J'J (relative eps cond_2(J)^2). */
 double phf_cond_J(const phf_controller *c);
+
+/** How many phf_step() calls since phf_init() or phf_reset() kept the warm-started eigensolver's
+ * result (kernels-path models in the robust mode: phf_model.step_factor); the others ran the
+ * cold fixed-sweep solve (the first step, the step after a fault, a warm residual above
+ * PHF_WARM_TOL) or have no eigensolver. 0 for a null controller. */
+long long phf_eig_warm_steps(const phf_controller *c);
 
 /**
  * Closed-loop energy, online form (eq 38): Jcl = 1/2 z.z + U + 1/(2 ksigma) |sigma - d_hat|^2,

@@ -26,6 +26,11 @@
 #include "phforce_kernels.h"
 #include "phforce_linalg.h"
 
+/* phf_step's warm-started eigensolver (phf_kernels_factor_i): sweeps from the previous step's
+ * eigenbases, and the relative residual under which their result is kept */
+#define PHF_WARM_SWEEPS 2
+#define PHF_WARM_TOL 1e-14
+
 #define PHF_KN PHF_MAX_N
 #define PHF_KNN (PHF_MAX_N * PHF_MAX_N)
 
@@ -40,6 +45,7 @@ typedef struct {
     double Xt[PHF_KNN], P[PHF_KNN], GJ[PHF_KNN], GM[PHF_KNN], dJ[PHF_KNN], dM[PHF_KNN];
     double R1[PHF_KNN], R2[PHF_KNN], R3[PHF_KNN], D[PHF_KNN];
     double G[PHF_KNN]; /* J'J of phf_step's conditioning bound (step_factor) */
+    double U[PHF_KNN], A0[PHF_KNN], G0[PHF_KNN]; /* G's eigenvectors; A, G before a warm start */
 } phf_kernels_ws;
 
 /* compile-time check: the scratch fits PHF_KERNELS_WORK doubles */
@@ -100,11 +106,52 @@ PHF_LA_INLINE int phf_kernels_eval_kda(const phf_kernels *k, const double *q, co
  * PHF_COND_SWEEPS(n) sweeps on G = J'J, as controller.c's cond2 computes it), its eigensolver
  * run in lockstep with A's (phf_la_jacobi_pair_i); written whenever k0 succeeded, also when M is
  * not positive definite.
+ *
+ * Warm start (cond != NULL and warm != NULL: phf_step's basis from its previous step, warm = [V0,
+ * U0], the eigenvectors of A and of G there, 2 n^2 doubles): V0 and U0 are orthonormalised, A and
+ * G rotated into them (V0' A V0, U0' G U0) and PHF_WARM_SWEEPS lockstep sweeps run on both from
+ * there. The warm result is kept when A's relative residual is at most PHF_WARM_TOL and G's
+ * off-diagonal part e = ||E||_F at most PHF_WARM_TOL dmin (so the Weyl bound is within about
+ * 2 PHF_WARM_TOL of cond_2(J)); otherwise the cold solve above runs on the original A and G (the
+ * fallback: at most one extra solve per call, no other data-dependent loop). With basis != NULL,
+ * [V, U] of this call are written there when the call returns PHF_KERNELS_OK.
  */
+PHF_LA_INLINE int phf_kernels_warm_i(const int n, const double *warm, phf_kernels_ws *s) {
+    const int nn = n * n;
+    int i, j;
+    double worst = 0.0, off = 0.0, dmin;
+    memcpy(s->A0, s->A, (size_t)nn * sizeof(double));
+    memcpy(s->G0, s->G, (size_t)nn * sizeof(double));
+    memcpy(s->V, warm, (size_t)nn * sizeof(double));
+    memcpy(s->U, warm + nn, (size_t)nn * sizeof(double));
+    phf_la_orthonormalize_i(n, s->V);
+    phf_la_orthonormalize_i(n, s->U);
+    phf_la_mm_nn_i(n, s->A0, s->V, s->R1);
+    phf_la_mm_tn_sym_i(n, s->V, s->R1, s->A);
+    phf_la_mm_nn_i(n, s->G0, s->U, s->R1);
+    phf_la_mm_tn_sym_i(n, s->U, s->R1, s->G);
+    phf_la_jacobi_pair_vu_i(n, s->A, s->G, s->V, s->U, PHF_WARM_SWEEPS);
+    dmin = s->G[0];
+    for (j = 0; j < n; ++j) {
+        const double ajj = PHF_AT(s->A, n, j, j), gjj = PHF_AT(s->G, n, j, j);
+        dmin = gjj < dmin ? gjj : dmin;
+        s->lam[j] = ajj;
+        for (i = 0; i < j; ++i) {
+            const double apq = PHF_AT(s->A, n, i, j), gpq = PHF_AT(s->G, n, i, j);
+            const double e = fabs(apq) / sqrt(fabs(PHF_AT(s->A, n, i, i) * ajj));
+            worst = e > worst ? e : worst;
+            off += gpq * gpq;
+        }
+    }
+    /* not kept (NaN included): a residual above the tolerance, G's bound loose */
+    return worst <= PHF_WARM_TOL && sqrt(2.0 * off) <= PHF_WARM_TOL * dmin;
+}
+
 PHF_LA_INLINE int phf_kernels_factor_i(const int n, const phf_kernels *k, const double *q,
                                        phf_int *iw, double *w, phf_kernels_ws *s, int check,
-                                       double *residual, double *cond) {
-    int i, j, st, singular;
+                                       double *residual, double *cond, const double *warm,
+                                       double *basis) {
+    int i, j, st, singular, kept = 0;
     double res;
     st = phf_kernels_eval_k0(n, k, q, iw, w, s);
     if (st != PHF_KERNELS_OK) return st;
@@ -123,7 +170,27 @@ PHF_LA_INLINE int phf_kernels_factor_i(const int n, const phf_kernels *k, const 
             s->A[j + i * n] = acc;
         }
     if (cond != NULL) {
-        phf_la_jacobi_pair_i(n, s->A, s->G, s->V, s->lam, k->jacobi_sweeps, PHF_COND_SWEEPS(n));
+        kept = warm != NULL && phf_kernels_warm_i(n, warm, s);
+        if (!kept) {
+            if (warm != NULL) { /* the cold fallback, from the original A and G */
+                memcpy(s->A, s->A0, (size_t)(n * n) * sizeof(double));
+                memcpy(s->G, s->G0, (size_t)(n * n) * sizeof(double));
+            }
+            if (basis == NULL) {
+                phf_la_jacobi_pair_i(n, s->A, s->G, s->V, s->lam, k->jacobi_sweeps,
+                                     PHF_COND_SWEEPS(n));
+            } else { /* the same sweeps (the same A, G and V), accumulating U as well */
+                const int sa = k->jacobi_sweeps, sg = PHF_COND_SWEEPS(n);
+                const int both = sa < sg ? sa : sg;
+                for (j = 0; j < n; ++j)
+                    for (i = 0; i < n; ++i)
+                        PHF_AT(s->V, n, i, j) = PHF_AT(s->U, n, i, j) = i == j ? 1.0 : 0.0;
+                phf_la_jacobi_pair_vu_i(n, s->A, s->G, s->V, s->U, both);
+                phf_la_jacobi_sweeps_i(n, s->A, s->V, sa - both);
+                phf_la_jacobi_sweeps_i(n, s->G, s->U, sg - both);
+                for (i = 0; i < n; ++i) s->lam[i] = PHF_AT(s->A, n, i, i);
+            }
+        }
         *cond = phf_la_cond_bound_i(n, s->G);
     } else {
         phf_la_jacobi_i(n, s->A, s->V, s->lam, k->jacobi_sweeps);
@@ -150,6 +217,11 @@ PHF_LA_INLINE int phf_kernels_factor_i(const int n, const phf_kernels *k, const 
     if (singular) return PHF_KERNELS_EJAC;
     if (!isfinite(res) || (check && !(res <= k->jacobi_tol))) return PHF_KERNELS_EEIG;
     phf_la_mm_tn_i(n, s->W, s->V, s->Z); /* Z = W V = (W')' V */
+    if (basis != NULL) {
+        memcpy(basis, s->V, (size_t)(n * n) * sizeof(double));
+        memcpy(basis + n * n, s->U, (size_t)(n * n) * sizeof(double));
+        basis[2 * n * n] = kept ? 1.0 : 0.0;
+    }
     return PHF_KERNELS_OK;
 }
 
@@ -318,14 +390,18 @@ PHF_LA_INLINE int phf_kernels_law_i(const int n, const phf_kernels *k, const dou
                                     double **res, phf_int *iw, double *w) {
     int st;
     if (arg[0] == NULL) return PHF_KERNELS_EARG;
-    st = phf_kernels_factor_i(n, k, arg[0], iw, w, phf_kernels_scratch(k, w), 1, NULL, NULL);
+    st = phf_kernels_factor_i(n, k, arg[0], iw, w, phf_kernels_scratch(k, w), 1, NULL, NULL, NULL,
+                              NULL);
     if (st != PHF_KERNELS_OK) return st;
     return phf_kernels_law_finish_i(n, k, arg, res, iw, w);
 }
 
 /*
- * phf_model.step_factor (phforce.h): (q) -> (J (n x n), x (n), cond (1)). Factors the model at q
- * for phf_kernels_law_finish_i and bounds cond_2(J) in lockstep (phf_kernels_factor_i). Returns
+ * phf_model.step_factor (phforce.h): (q, basis0) -> (J (n x n), x (n), cond (1), basis). Factors
+ * the model at q for phf_kernels_law_finish_i and bounds cond_2(J) in lockstep
+ * (phf_kernels_factor_i), warm-started from basis0 (2 n^2 doubles, or NULL: cold); a non-NULL
+ * basis (2 n^2 + 1 doubles) gets this call's [V, U] after a PHF_FACTOR_READY, then 1 where the
+ * warm result was kept and 0 where the cold solve ran. Returns
  * PHF_FACTOR_READY, PHF_FACTOR_NO_LAW (J, x and the bound written, but M is not positive
  * definite, A is singular or the eigensolver's residual is above tolerance: no robust law at
  * q), or PHF_FACTOR_FAILED (a kernel failed or an argument is NULL: nothing valid written).
@@ -338,7 +414,7 @@ PHF_LA_INLINE int phf_kernels_step_factor_i(const int n, const phf_kernels *k,
     int st;
     if (arg[0] == NULL || res[0] == NULL || res[1] == NULL || res[2] == NULL)
         return PHF_FACTOR_FAILED;
-    st = phf_kernels_factor_i(n, k, arg[0], iw, w, s, 1, NULL, &cond);
+    st = phf_kernels_factor_i(n, k, arg[0], iw, w, s, 1, NULL, &cond, arg[1], res[3]);
     if (st == PHF_KERNELS_EKERNEL) return PHF_FACTOR_FAILED;
     memcpy(res[0], s->J, (size_t)(n * n) * sizeof(double));
     memcpy(res[1], s->x, (size_t)n * sizeof(double));

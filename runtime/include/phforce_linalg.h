@@ -345,7 +345,8 @@ PHF_LA_INLINE double phf_la_cond_gram_i(const int n, double *g) {
 
 /* one round of phf_la_jacobi_round_i on both lanes of ag (column-major, n x n 2-vectors); v
  * follows lane 0's rotations */
-PHF_LA_INLINE void phf_la_jacobi_round2_i(const int n, __m128d *ag, double *v, const int r) {
+PHF_LA_INLINE void phf_la_jacobi_round2_i(const int n, __m128d *ag, double *v, double *u,
+                                          const int r) {
     const int ne = n + (n & 1), half = ne / 2 < 4 ? ne / 2 : 4; /* n <= PHF_LA_MAX_N = 8 */
     const __m128d one = _mm_set1_pd(1.0), zero = _mm_setzero_pd(), two = _mm_set1_pd(2.0);
     const __m128d sign = _mm_set1_pd(-0.0);
@@ -427,6 +428,14 @@ PHF_LA_INLINE void phf_la_jacobi_round2_i(const int n, __m128d *ag, double *v, c
         phf_la_rotate_columns_i(n, v + pp[k] * n, v + qq[k] * n, _mm_cvtsd_f64(cc[k]),
                                 _mm_cvtsd_f64(ss[k]));
     }
+    if (u == NULL) return;
+    PHF_LA_UNROLL
+    for (k = 0; k < half; ++k) { /* U <- U R (lane 1's rotations) */
+        if (qq[k] >= n) continue;
+        phf_la_rotate_columns_i(n, u + pp[k] * n, u + qq[k] * n,
+                                _mm_cvtsd_f64(_mm_unpackhi_pd(cc[k], cc[k])),
+                                _mm_cvtsd_f64(_mm_unpackhi_pd(ss[k], ss[k])));
+    }
 }
 
 PHF_LA_INLINE void phf_la_jacobi_pair_i(const int n, double *a, double *g, double *v,
@@ -441,7 +450,7 @@ PHF_LA_INLINE void phf_la_jacobi_pair_i(const int n, double *a, double *g, doubl
     for (i = 0; i < n * n; ++i) ag[i] = _mm_set_pd(g[i], a[i]); /* lane 0: a, lane 1: g */
     for (sweep = 0; sweep < both; ++sweep) {
         PHF_LA_UNROLL
-        for (r = 0; r < ne - 1; ++r) phf_la_jacobi_round2_i(n, ag, v, r);
+        for (r = 0; r < ne - 1; ++r) phf_la_jacobi_round2_i(n, ag, v, NULL, r);
     }
     PHF_LA_UNROLL
     for (i = 0; i < n * n; ++i) {
@@ -452,13 +461,66 @@ PHF_LA_INLINE void phf_la_jacobi_pair_i(const int n, double *a, double *g, doubl
     phf_la_jacobi_sweeps_i(n, g, NULL, sweeps_g - both);
     for (i = 0; i < n; ++i) lam[i] = PHF_AT(a, n, i, i);
 }
+
+/* `sweeps` sweeps on a and g in lockstep, v accumulating a's rotations and u g's (V <- V R,
+ * U <- U R from the v and u given: phf_la_jacobi_sweeps_i(n, a, v, sweeps) and (n, g, u, sweeps)
+ * in one pass, bit-identical to them) */
+PHF_LA_INLINE void phf_la_jacobi_pair_vu_i(const int n, double *a, double *g, double *v,
+                                           double *u, const int sweeps) {
+    const int ne = n + (n & 1);
+    __m128d ag[PHF_LA_MAX_N * PHF_LA_MAX_N];
+    int i, r, sweep;
+    if (n == 1) return;
+    PHF_LA_UNROLL
+    for (i = 0; i < n * n; ++i) ag[i] = _mm_set_pd(g[i], a[i]);
+    for (sweep = 0; sweep < sweeps; ++sweep) {
+        PHF_LA_UNROLL
+        for (r = 0; r < ne - 1; ++r) phf_la_jacobi_round2_i(n, ag, v, u, r);
+    }
+    PHF_LA_UNROLL
+    for (i = 0; i < n * n; ++i) {
+        _mm_storel_pd(a + i, ag[i]);
+        _mm_storeh_pd(g + i, ag[i]);
+    }
+}
 #else
 PHF_LA_INLINE void phf_la_jacobi_pair_i(const int n, double *a, double *g, double *v,
                                         double *lam, const int sweeps_a, const int sweeps_g) {
     phf_la_jacobi_i(n, a, v, lam, sweeps_a);
     phf_la_jacobi_eig_i(n, g, sweeps_g);
 }
+
+PHF_LA_INLINE void phf_la_jacobi_pair_vu_i(const int n, double *a, double *g, double *v,
+                                           double *u, const int sweeps) {
+    phf_la_jacobi_sweeps_i(n, a, v, sweeps);
+    phf_la_jacobi_sweeps_i(n, g, u, sweeps);
+}
 #endif
+
+/*
+ * Modified Gram-Schmidt on v's columns, in place (a warm start's previous eigenbasis: the
+ * rotations it accumulated are orthogonal only to rounding, and this keeps that rounding from
+ * adding up over many steps). A zero or non-finite column leaves non-finite entries.
+ */
+PHF_LA_INLINE void phf_la_orthonormalize_i(const int n, double *v) {
+    int i, j, k;
+    for (j = 0; j < n; ++j) {
+        double *vj = v + j * n, nrm = 0.0, inv;
+        for (k = 0; k < j; ++k) {
+            const double *vk = v + k * n;
+            double d = 0.0;
+            PHF_LA_UNROLL
+            for (i = 0; i < n; ++i) d += vk[i] * vj[i];
+            PHF_LA_UNROLL
+            for (i = 0; i < n; ++i) vj[i] -= d * vk[i];
+        }
+        PHF_LA_UNROLL
+        for (i = 0; i < n; ++i) nrm += vj[i] * vj[i];
+        inv = 1.0 / sqrt(nrm);
+        PHF_LA_UNROLL
+        for (i = 0; i < n; ++i) vj[i] *= inv;
+    }
+}
 
 /* max_{p<q} |a_pq| / sqrt(lam_p lam_q), given is = 1 / sqrt(lam); +INFINITY if lam is not > 0 */
 PHF_LA_INLINE double phf_la_offdiag_i(const int n, const double *a, const double *lam,

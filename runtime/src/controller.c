@@ -212,6 +212,8 @@ int phf_reset(phf_controller *c) {
     memset(c->tau_prev, 0, sizeof(c->tau_prev));
     memset(c->sigma_sample, 0, sizeof(c->sigma_sample));
     c->cond_J = 0.0;
+    c->eig_have_basis = 0;
+    c->eig_warm_steps = 0;
     return phf_estimator_reset(&c->est) == PHF_OK ? PHF_OK : PHF_ERR_ARG;
 }
 
@@ -246,6 +248,7 @@ static int eval_standard(phf_controller *c, const double *q, const double *qdot,
  */
 static int fault(phf_controller *c, const double *qdot, double *tau, int status) {
     int i;
+    c->eig_have_basis = 0; /* the next step's eigensolver starts cold */
     for (i = 0; i < c->model->n; ++i) {
         double v = 0.0;
         if (qdot != NULL && isfinite(qdot[i])) v = -c->limits.damping[i] * qdot[i];
@@ -270,14 +273,22 @@ static int eval_jacobian(phf_controller *c, const double *q, double *J, double *
     return c->model->jacobian(c->arg, c->res, c->iw, c->w, 0) == 0 ? PHF_OK : PHF_ERR_EVAL;
 }
 
-/* the model's step_factor at q: J, x and the conditioning bound; a PHF_FACTOR_* code */
+/* the model's step_factor at q: J, x and the conditioning bound; a PHF_FACTOR_* code. Warm-
+ * started from the previous step's eigenbases when there are some (phforce.h, step_factor). */
 static int eval_step_factor(phf_controller *c, const double *q, double *J, double *x,
                             double *cond) {
+    int st;
     c->arg[0] = q;
+    c->arg[1] = c->eig_have_basis ? c->eig_basis : NULL;
     c->res[0] = J;
     c->res[1] = x;
     c->res[2] = cond;
-    return c->model->step_factor(c->arg, c->res, c->iw, c->w, 0);
+    c->res[3] = c->eig_basis;
+    st = c->model->step_factor(c->arg, c->res, c->iw, c->w, 0);
+    c->eig_have_basis = st == PHF_FACTOR_READY;
+    if (c->eig_have_basis && c->eig_basis[2 * c->model->n * c->model->n] == 1.0)
+        ++c->eig_warm_steps;
+    return st;
 }
 
 int phf_step(phf_controller *c, const double *q, const double *qdot, const double *f, double dt,
@@ -453,3 +464,7 @@ const double *phf_sigma(const phf_controller *c) { return c == NULL ? NULL : c->
 const double *phf_fdot(const phf_controller *c) { return c == NULL ? NULL : c->est.fdot; }
 
 double phf_cond_J(const phf_controller *c) { return c == NULL ? 0.0 : c->cond_J; }
+
+long long phf_eig_warm_steps(const phf_controller *c) {
+    return c == NULL ? 0 : c->eig_warm_steps;
+}

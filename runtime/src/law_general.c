@@ -12,7 +12,7 @@
 /* one out-of-line copy of each inline step for the run-time-n entry points (compile time) */
 static int factor_rt(const phf_kernels *k, const double *q, phf_int *iw, double *w,
                      phf_kernels_ws *s, int check, double *residual) {
-    return phf_kernels_factor_i(k->n, k, q, iw, w, s, check, residual, NULL);
+    return phf_kernels_factor_i(k->n, k, q, iw, w, s, check, residual, NULL, NULL, NULL);
 }
 
 static void momenta_rt(int n, const double *qdot, phf_kernels_ws *s) {
