@@ -51,6 +51,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 HARNESS = HERE / "step_timer.c"
+INTERLEAVED = HERE / "interleave_timer.c"
 
 # run from a checkout without installing: the repository root first on the path
 if str(REPO) not in sys.path:
@@ -82,13 +83,46 @@ def write_states(spec: RobotSpec, path: Path, count: int = 1000, seed: int = 0) 
     path.write_text(f"{n} {m} {count}\n" + "\n".join(rows) + "\n")
 
 
-def build_harness(
-    spec: RobotSpec, gen_dir: Path, exe: Path, kernels: bool, cflags: tuple[str, ...] = ()
+def write_trajectory(
+    spec: RobotSpec, path: Path, count: int = 1000, amplitude: float = 0.1, seed: int = 0
 ) -> None:
-    """Compile step_timer.c with the robot's generated C and the runtime (strict flags, -O2,
-    then ``cflags``: e.g. -DPHF_NO_CLONES for the kernels' baseline build only)."""
+    """A periodic joint path one servo period per state, as a closed loop moves: q = q_c +
+    amplitude sin(2 pi k / count + phase_i) about the workspace centre (one cycle of
+    count * period; at 1 ms, 1 s and at most 0.63 rad/s), qdot its derivative, f, fdot and sigma
+    drawn as in write_states. Periodic, so state 0 follows state count - 1."""
+    rng = np.random.default_rng(seed)
+    n, m = spec.n, spec.m
+    centre = (np.array(spec.q_min) + np.array(spec.q_max)) / 2
+    phase = rng.uniform(0, 2 * np.pi, n)
+    omega = 2 * np.pi / (count * spec.period_s)
+    rows = []
+    for k in range(count):
+        arg = omega * k * spec.period_s + phase
+        v = np.concatenate(
+            [
+                centre + amplitude * np.sin(arg),
+                amplitude * omega * np.cos(arg),
+                np.array(spec.f_star) + rng.normal(0, 2, m),
+                rng.normal(0, 5, m),
+                rng.normal(0, 2, m),
+            ]
+        )
+        rows.append(" ".join(repr(float(x)) for x in v))
+    path.write_text(f"{n} {m} {count}\n" + "\n".join(rows) + "\n")
+
+
+def build_harness(
+    spec: RobotSpec,
+    gen_dir: Path,
+    exe: Path,
+    kernels: bool,
+    cflags: tuple[str, ...] = (),
+    harness: Path = HARNESS,
+) -> None:
+    """Compile step_timer.c (or ``harness``) with the robot's generated C and the runtime (strict
+    flags, -O2, then ``cflags``: e.g. -DPHF_NO_CLONES for the kernels' baseline build only)."""
     defs = [f"-DPHF_MODEL={spec.name}_model", *cflags]
-    if kernels:
+    if kernels and harness == HARNESS:
         defs.append(f"-DPHF_KERNELS={spec.name}_kernels")
     cmd = [
         compiler(),
@@ -99,7 +133,7 @@ def build_harness(
         str(runtime_dir() / "include"),
         "-I",
         str(gen_dir),
-        str(HARNESS),
+        str(harness),
         *map(str, sorted(gen_dir.glob("*.c"))),
         *map(str, runtime_sources()),
         "-o",
@@ -141,6 +175,7 @@ def bench_robot(
     warmup: int,
     callgrind: bool = False,
     cflags: tuple[str, ...] = (),
+    repetitions: int = 5,
 ) -> dict[str, object]:
     """Every figure of one robot (flat keys prefixed with its name)."""
     spec = load_spec(name)
@@ -179,9 +214,42 @@ def bench_robot(
         doc[f"{name}.{label}_ns_p99"] = t[key]["p99_ns"]
     doc[f"{name}.clock_overhead_ns"] = t["clock_overhead"]["median_ns"]
     doc[f"{name}.timing_iterations"] = iterations
+    # the one-function-per-pass harness's figures keep their own keys (random states: its
+    # phf_step is the fallback path); the interleaved harness below gives step_ns_* and law_ns_*
+    for key in ("step", "law"):
+        doc[f"{name}.{key}_alone_ns_median"] = doc.pop(f"{name}.{key}_ns_median")
+        doc[f"{name}.{key}_alone_ns_p99"] = doc.pop(f"{name}.{key}_ns_p99")
+    traj = tmp / f"{name}_trajectory.txt"
+    write_trajectory(spec, traj)
+    exe_i = tmp / f"{name}_interleave_timer"
+    build_harness(spec, gen, exe_i, kernels, cflags, INTERLEAVED)
+    proc = subprocess.run(
+        [str(exe_i), str(traj), str(states), str(iterations), str(warmup), str(repetitions)],
+        capture_output=True,
+        text=True,
+    )
+    if proc.returncode != 0:
+        raise SystemExit(f"{exe_i.name} failed: {proc.stderr.strip()}")
+    ti = json.loads(proc.stdout)
+    doc[f"{name}.repetitions"] = repetitions
+    for key in ("law", "step", "step_cold", "step_fallback"):
+        med = np.array(ti[key])
+        doc[f"{name}.{key}_ns_median"] = float(np.median(med))
+        doc[f"{name}.{key}_ns_spread"] = float(med.max() - med.min())
+        doc[f"{name}.{key}_ns_by_repetition"] = ti[key]
+    law = np.array(ti["law"])
+    doc[f"{name}.step_over_law_by_repetition"] = list(np.round(np.array(ti["step"]) / law, 4))
+    doc[f"{name}.step_cold_over_step_by_repetition"] = list(
+        np.round(np.array(ti["step_cold"]) / np.array(ti["step"]), 4)
+    )
+    doc[f"{name}.step_warm_fraction"] = ti["warm_steps"] / ti["steps"]
     if callgrind:
-        for key, function in (("step", "phf_step"), ("law", "phf_law")):
-            doc[f"{name}.{key}_instructions"] = callgrind_instructions(exe, states, function)
+        for key, function, st in (
+            ("step", "phf_step", traj),
+            ("step_fallback", "phf_step", states),
+            ("law", "phf_law", states),
+        ):
+            doc[f"{name}.{key}_instructions"] = callgrind_instructions(exe, st, function)
     if kernels:
         from phforce.kernels import check_jacobi_convergence
 
@@ -212,6 +280,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--robots", nargs="*", default=["ur5", "planar_elbow", "panda"])
     p.add_argument("--iterations", type=int, default=20000)
     p.add_argument("--warmup", type=int, default=2000)
+    p.add_argument(
+        "--repetitions",
+        type=int,
+        default=5,
+        help="repetitions of the interleaved law/step passes (interleave_timer.c)",
+    )
     p.add_argument(
         "--callgrind",
         action="store_true",
@@ -248,20 +322,34 @@ def main(argv: list[str] | None = None) -> int:
             if args.callgrind and shutil.which("valgrind") is None:
                 raise SystemExit("--callgrind needs valgrind on the PATH")
             doc.update(
-                bench_robot(name, Path(tmp), args.iterations, args.warmup, args.callgrind, cflags)
+                bench_robot(
+                    name,
+                    Path(tmp),
+                    args.iterations,
+                    args.warmup,
+                    args.callgrind,
+                    cflags,
+                    args.repetitions,
+                )
             )
     for name in args.robots:
         line = (
             f"{name}: derive+emit+compile {doc[f'{name}.derive_emit_compile_s']:.1f} s, "
             f"C {doc[f'{name}.c_bytes'] / 1000:.0f} kB, "
-            f"law {doc[f'{name}.law_ns_median'] / 1000:.2f} us (p99 "
-            f"{doc[f'{name}.law_ns_p99'] / 1000:.2f}), "
-            f"step {doc[f'{name}.step_ns_median'] / 1000:.2f}"
-            f" us (p99 {doc[f'{name}.step_ns_p99'] / 1000:.2f})"
+            f"interleaved medians (spread over {doc[f'{name}.repetitions']}): "
+            + ", ".join(
+                f"{key} {doc[f'{name}.{key}_ns_median'] / 1000:.2f} us "
+                f"({doc[f'{name}.{key}_ns_spread'] / 1000:.2f})"
+                for key in ("law", "step", "step_cold", "step_fallback")
+            )
+            + f"; step/law {doc[f'{name}.step_over_law_by_repetition']}"
+            + f", step_cold/step {doc[f'{name}.step_cold_over_step_by_repetition']}"
+            + f", warm {doc[f'{name}.step_warm_fraction']:.3f}"
         )
         if f"{name}.step_instructions" in doc:
             line += (
-                f", instructions: step {doc[f'{name}.step_instructions']:.0f}, "
+                f"; instructions: step {doc[f'{name}.step_instructions']:.0f}, "
+                f"step_fallback {doc[f'{name}.step_fallback_instructions']:.0f}, "
                 f"law {doc[f'{name}.law_instructions']:.0f}"
             )
         print(line)

@@ -28,7 +28,7 @@
 
 /* phf_step's warm-started eigensolver (phf_kernels_factor_i): sweeps from the previous step's
  * eigenbases, and the relative residual under which their result is kept */
-#define PHF_WARM_SWEEPS 2
+#define PHF_WARM_SWEEPS 3
 #define PHF_WARM_TOL 1e-14
 
 #define PHF_KN PHF_MAX_N
@@ -130,7 +130,8 @@ PHF_LA_INLINE int phf_kernels_warm_i(const int n, const double *warm, phf_kernel
     phf_la_mm_tn_sym_i(n, s->V, s->R1, s->A);
     phf_la_mm_nn_i(n, s->G0, s->U, s->R1);
     phf_la_mm_tn_sym_i(n, s->U, s->R1, s->G);
-    phf_la_jacobi_pair_vu_i(n, s->A, s->G, s->V, s->U, PHF_WARM_SWEEPS);
+    /* U, only the next step's starting point, follows the first PHF_WARM_SWEEPS - 1 sweeps */
+    phf_la_jacobi_pair_vu_i(n, s->A, s->G, s->V, s->U, PHF_WARM_SWEEPS, PHF_WARM_SWEEPS - 1);
     dmin = s->G[0];
     for (j = 0; j < n; ++j) {
         const double ajj = PHF_AT(s->A, n, j, j), gjj = PHF_AT(s->G, n, j, j);
@@ -185,7 +186,7 @@ PHF_LA_INLINE int phf_kernels_factor_i(const int n, const phf_kernels *k, const 
                 for (j = 0; j < n; ++j)
                     for (i = 0; i < n; ++i)
                         PHF_AT(s->V, n, i, j) = PHF_AT(s->U, n, i, j) = i == j ? 1.0 : 0.0;
-                phf_la_jacobi_pair_vu_i(n, s->A, s->G, s->V, s->U, both);
+                phf_la_jacobi_pair_vu_i(n, s->A, s->G, s->V, s->U, both, both);
                 phf_la_jacobi_sweeps_i(n, s->A, s->V, sa - both);
                 phf_la_jacobi_sweeps_i(n, s->G, s->U, sg - both);
                 for (i = 0; i < n; ++i) s->lam[i] = PHF_AT(s->A, n, i, i);

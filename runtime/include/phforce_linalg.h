@@ -462,20 +462,24 @@ PHF_LA_INLINE void phf_la_jacobi_pair_i(const int n, double *a, double *g, doubl
     for (i = 0; i < n; ++i) lam[i] = PHF_AT(a, n, i, i);
 }
 
-/* `sweeps` sweeps on a and g in lockstep, v accumulating a's rotations and u g's (V <- V R,
- * U <- U R from the v and u given: phf_la_jacobi_sweeps_i(n, a, v, sweeps) and (n, g, u, sweeps)
- * in one pass, bit-identical to them) */
+/* `sweeps` sweeps on a and g in lockstep, v accumulating a's rotations and u g's rotations of
+ * the first `u_sweeps` sweeps (V <- V R, U <- U R from the v and u given): a, v and g are
+ * bit-identical to phf_la_jacobi_sweeps_i(n, a, v, sweeps) and (n, g, NULL, sweeps) */
 PHF_LA_INLINE void phf_la_jacobi_pair_vu_i(const int n, double *a, double *g, double *v,
-                                           double *u, const int sweeps) {
+                                           double *u, const int sweeps, const int u_sweeps) {
     const int ne = n + (n & 1);
     __m128d ag[PHF_LA_MAX_N * PHF_LA_MAX_N];
     int i, r, sweep;
     if (n == 1) return;
     PHF_LA_UNROLL
     for (i = 0; i < n * n; ++i) ag[i] = _mm_set_pd(g[i], a[i]);
-    for (sweep = 0; sweep < sweeps; ++sweep) {
+    for (sweep = 0; sweep < u_sweeps && sweep < sweeps; ++sweep) {
         PHF_LA_UNROLL
         for (r = 0; r < ne - 1; ++r) phf_la_jacobi_round2_i(n, ag, v, u, r);
+    }
+    for (; sweep < sweeps; ++sweep) {
+        PHF_LA_UNROLL
+        for (r = 0; r < ne - 1; ++r) phf_la_jacobi_round2_i(n, ag, v, NULL, r);
     }
     PHF_LA_UNROLL
     for (i = 0; i < n * n; ++i) {
@@ -491,9 +495,11 @@ PHF_LA_INLINE void phf_la_jacobi_pair_i(const int n, double *a, double *g, doubl
 }
 
 PHF_LA_INLINE void phf_la_jacobi_pair_vu_i(const int n, double *a, double *g, double *v,
-                                           double *u, const int sweeps) {
+                                           double *u, const int sweeps, const int u_sweeps) {
+    const int su = u_sweeps < sweeps ? u_sweeps : sweeps;
     phf_la_jacobi_sweeps_i(n, a, v, sweeps);
-    phf_la_jacobi_sweeps_i(n, g, u, sweeps);
+    phf_la_jacobi_sweeps_i(n, g, u, su);
+    phf_la_jacobi_sweeps_i(n, g, NULL, sweeps - su);
 }
 #endif
 
