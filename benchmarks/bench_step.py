@@ -1,34 +1,48 @@
 """Step-time benchmark of the compiled controllers, for `phforce bench` (part "step").
 
-For each robot (default: ur5 and planar_elbow) it
+For each robot (default: ur5, planar_elbow and panda) it
 
 1. derives, emits and compiles the controller from its spec in a fresh folder, timing the three
    stages (``<robot>.derive_emit_compile_s``; ``_derive_s``, ``_emit_s``, ``_compile_s``), and
    records the generated C's size (``<robot>.c_bytes``: the .c and .h files) and the SX
    instruction counts of the emitted functions (``<robot>.sx_instructions``);
-2. compiles ``benchmarks/step_timer.c`` (a C harness, clock_gettime) against the generated code
-   and the runtime, with the same compiler and -O2, and times, each call on its own and one
-   function per pass, over states drawn in the spec's workspace:
-   * ``<robot>.step_ns_median`` / ``_p99``: phf_step, the whole servo step (force-rate estimate,
-     the input and conditioning checks of phforce.h's "Safety", the robust law, the limits,
-     sigma);
-   * ``<robot>.law_ns_median`` / ``_p99``: phf_law, the robust law alone (eqs 27-34);
-   * ``<robot>.law_standard_ns_median``: phf_law_standard (eq 16);
-   * kernels-path robots also ``<robot>.k0_ns_median`` and ``<robot>.kda_ns_median`` (the
-     CasADi kernels alone) and the eigensolver's off-line convergence over the workspace
-     (``<robot>.jacobi_sweeps``, ``_sweeps_needed``, ``_worst_residual``);
-3. with ``--callgrind`` (valgrind installed), counts the instructions of one phf_step and one
-   phf_law call under ``valgrind --tool=callgrind --toggle-collect=<function>`` over 1000 calls
-   of the same states (``<robot>.step_instructions``, ``<robot>.law_instructions``: exact and
+2. compiles ``benchmarks/interleave_timer.c`` (a C harness, clock_gettime) against the generated
+   code and the runtime, with the same compiler and -O2, and times, each call on its own, in
+   alternating passes (law, step, step_cold, step_fallback) repeated ``--repetitions`` times in
+   one process, over a periodic joint path one servo period per state (``write_trajectory``:
+   amplitude 0.1 rad about the workspace centre, one cycle per 1000 states, up to 0.63 rad/s at
+   1 ms) and, for step_fallback, over independent workspace states:
+   * ``<robot>.step_ns_median``: phf_step, the whole servo step (force-rate estimate, the input
+     and conditioning checks of phforce.h's "Safety", the robust law, the limits, sigma), as a
+     servo loop runs it: its eigensolver warm-started from the previous step's;
+   * ``<robot>.step_cold_ns_median``: phf_step with the previous eigenbases dropped before each
+     call (the cold fixed-sweep solve every call);
+   * ``<robot>.step_fallback_ns_median``: phf_step over independent states (the warm start
+     refused, then the cold solve: its longest path);
+   * ``<robot>.law_ns_median``: phf_law, the robust law alone (eqs 27-34; always cold);
+   each the median of the repetitions' medians, with ``_ns_spread`` (largest minus smallest
+   repetition median) and ``_ns_by_repetition``; the ratios per repetition
+   ``<robot>.step_over_law_by_repetition`` and ``_step_cold_over_step_by_repetition``; and
+   ``<robot>.step_warm_fraction``, the share of the path's steps that kept the warm result;
+3. compiles ``benchmarks/step_timer.c`` the same way and times one function per pass over the
+   independent states: ``<robot>.step_alone_ns_median`` / ``_p99``,
+   ``<robot>.law_alone_ns_median`` / ``_p99``, ``<robot>.law_standard_ns_median``; kernels-path
+   robots also ``<robot>.k0_ns_median`` and ``<robot>.kda_ns_median`` (the CasADi kernels alone)
+   and the eigensolver's off-line convergence over the workspace (``<robot>.jacobi_sweeps``,
+   ``_sweeps_needed``, ``_worst_residual``);
+4. with ``--callgrind`` (valgrind installed), counts the instructions of one call under
+   ``valgrind --tool=callgrind --toggle-collect=<function>`` in step_timer over 1000 calls
+   (``<robot>.step_instructions``: phf_step along the path, warm; ``_step_fallback_instructions``:
+   phf_step over the independent states; ``_law_instructions``: phf_law over them; exact and
    reproducible, unlike the times on a shared machine);
-4. writes one flat JSON object (``--json FILE``), plus ``step.cpu``, ``step.loadavg`` (the machine
+5. writes one flat JSON object (``--json FILE``), plus ``step.cpu``, ``step.loadavg`` (the machine
    is shared: compare numbers from one run only) and ``step.cc``.
 
 The Pinocchio C++ baseline (``pinocchio.<robot>.crba_jacobians_ns_median``) is bench_pinocchio.py;
 ``phforce bench`` merges both, so ratios come from one run.
 
-Usage: python benchmarks/bench_step.py [--robots ur5 planar_elbow] [--iterations N] [--callgrind]
-       [--cflags="-DPHF_NO_CLONES"] [--json FILE] [--keep DIR]
+Usage: python benchmarks/bench_step.py [--robots ur5 planar_elbow] [--iterations N]
+       [--repetitions R] [--callgrind] [--cflags="-DPHF_NO_CLONES"] [--json FILE] [--keep DIR]
        (--cflags with "=": its value starts with -)
 """
 

@@ -11,7 +11,12 @@
  * phf_work_size(model) bytes, aligned for double, that outlives the controller.
  *
  * Timing: phf_step() takes the same path on every call that returns PHF_OK or a positive
- * PHF_LIMIT_* combination (the limits are applied with comparisons, not with extra work).
+ * PHF_LIMIT_* combination (the limits are applied with comparisons, not with extra work), with
+ * one exception on kernels-path models in the robust mode: its eigensolver is warm-started
+ * from the previous step's eigenvectors (a fixed PHF_WARM_SWEEPS sweeps) and runs the cold
+ * fixed-sweep solve as well where the warm result's residual is above PHF_WARM_TOL (and on the
+ * first step, after phf_reset() and after a fault): at most one extra solve per call
+ * (phf_model.step_factor, phforce_kernels_law.h).
  *
  * Safety: phf_step() never writes a non-finite torque. Every call checks its inputs and the
  * robot's conditioning against the limits of the model (the spec's [safety] table, phf_limits)

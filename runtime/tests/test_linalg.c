@@ -229,6 +229,54 @@ static void test_pair(int n) {
         }
 }
 
+/* phf_la_jacobi_pair_vu_i (the warm start's lockstep sweeps, from non-identity v and u) against
+ * phf_la_jacobi_sweeps_i on each matrix: the same bits for a, v, g and u (u following the first
+ * u_sweeps sweeps); phf_la_orthonormalize_i makes a perturbed orthogonal matrix orthonormal */
+static void test_pair_vu(int n) {
+    static const int sweeps[4][2] = {{3, 2}, {3, 3}, {1, 0}, {2, 5}};
+    double q[MAXN * MAXN], l[MAXN], a0[MAXN * MAXN], g0[MAXN * MAXN], v0[MAXN * MAXN];
+    double u0[MAXN * MAXN], a1[MAXN * MAXN], g1[MAXN * MAXN], v1[MAXN * MAXN], u1[MAXN * MAXN];
+    double a2[MAXN * MAXN], g2[MAXN * MAXN], v2[MAXN * MAXN], u2[MAXN * MAXN];
+    int k, i, j, r;
+    for (k = 0; k < 4; ++k) {
+        const int su = sweeps[k][1] < sweeps[k][0] ? sweeps[k][1] : sweeps[k][0];
+        for (i = 0; i < n; ++i) l[i] = pow(10.0, 4.0 * urand());
+        random_orthogonal(n, q);
+        spd_from(n, q, l, a0);
+        random_orthogonal(n, q);
+        spd_from(n, q, l, g0);
+        random_orthogonal(n, v0);
+        random_orthogonal(n, u0);
+        memcpy(a1, a0, sizeof(a0));
+        memcpy(g1, g0, sizeof(g0));
+        memcpy(v1, v0, sizeof(v0));
+        memcpy(u1, u0, sizeof(u0));
+        memcpy(a2, a0, sizeof(a0));
+        memcpy(g2, g0, sizeof(g0));
+        memcpy(v2, v0, sizeof(v0));
+        memcpy(u2, u0, sizeof(u0));
+        phf_la_jacobi_pair_vu_i(n, a1, g1, v1, u1, sweeps[k][0], sweeps[k][1]);
+        phf_la_jacobi_sweeps_i(n, a2, v2, sweeps[k][0]);
+        phf_la_jacobi_sweeps_i(n, g2, u2, su);
+        phf_la_jacobi_sweeps_i(n, g2, NULL, sweeps[k][0] - su);
+        CHECK(same(a1, a2, n * n));
+        CHECK(same(v1, v2, n * n));
+        CHECK(same(g1, g2, n * n));
+        CHECK(same(u1, u2, n * n));
+    }
+    /* orthonormalising: Q + 1e-6 noise becomes orthonormal to rounding, and stays near Q */
+    random_orthogonal(n, q);
+    for (i = 0; i < n * n; ++i) v0[i] = q[i] + 1e-6 * (urand() - 0.5);
+    phf_la_orthonormalize_i(n, v0);
+    for (j = 0; j < n; ++j)
+        for (i = 0; i < n; ++i) {
+            double d = 0.0;
+            for (r = 0; r < n; ++r) d += v0[r + i * n] * v0[r + j * n];
+            CHECK(fabs(d - (i == j ? 1.0 : 0.0)) < 4e-16 * n);
+        }
+    for (i = 0; i < n * n; ++i) CHECK(fabs(v0[i] - q[i]) < 1e-5);
+}
+
 int main(void) {
     int n;
 #ifdef PHF_LA_PAIR_SSE2
@@ -240,6 +288,7 @@ int main(void) {
         test_chol(n);
         test_jacobi(n);
         test_pair(n);
+        test_pair_vu(n);
         test_sylvester(n);
     }
     printf("%d passed, %d failed\n", passed, failed);
