@@ -252,10 +252,12 @@ def bench_robot(
         doc[f"{name}.{key}_ns_spread"] = float(med.max() - med.min())
         doc[f"{name}.{key}_ns_by_repetition"] = ti[key]
     law = np.array(ti["law"])
-    doc[f"{name}.step_over_law_by_repetition"] = list(np.round(np.array(ti["step"]) / law, 4))
-    doc[f"{name}.step_cold_over_step_by_repetition"] = list(
-        np.round(np.array(ti["step_cold"]) / np.array(ti["step"]), 4)
-    )
+    doc[f"{name}.step_over_law_by_repetition"] = [
+        round(float(x), 4) for x in np.array(ti["step"]) / law
+    ]
+    doc[f"{name}.step_cold_over_step_by_repetition"] = [
+        round(float(x), 4) for x in np.array(ti["step_cold"]) / np.array(ti["step"])
+    ]
     doc[f"{name}.step_warm_fraction"] = ti["warm_steps"] / ti["steps"]
     if callgrind:
         for key, function, st in (
