@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import shutil
-import time
 from pathlib import Path
 
 import numpy as np
@@ -32,9 +31,8 @@ def _rel(a, b):
 @pytest.fixture(scope="module")
 def ur5(tmp_path_factory):
     spec = load_spec(UR5_SPEC)
-    t0 = time.perf_counter()
     built = build_robot(spec, tmp_path_factory.mktemp("ur5k"))
-    return spec, built, time.perf_counter() - t0
+    return spec, built
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +48,7 @@ def planar_k(tmp_path_factory):
 
 
 def test_ur5_c_matches_reference_on_1000_states(ur5):
-    spec, built, _ = ur5
+    spec, built = ur5
     cmp = law_comparison(spec, built.library, 1000)
     assert max(cmp.worst.values()) <= 1e-8, cmp.worst
     # judged per state against max(1e-8, c cond(A) eps): well inside at UR5's conditioning
@@ -60,7 +58,7 @@ def test_ur5_c_matches_reference_on_1000_states(ur5):
 
 
 def test_ur5_proof_checks(ur5):
-    spec, built, _ = ur5
+    spec, built = ur5
     ctrl = CController(built.library, spec.name, "robust")
     checks = run_checks(spec, ctrl, Reference(spec), samples=1000, seed=1)
     failed = {k: c.worst for k, c in checks.items() if not c.passed}
@@ -91,13 +89,13 @@ def test_planar_elbow_through_the_general_path(planar_k, lib):
 
 
 def test_ur5_budgets_and_manifest(ur5):
-    """Code size and build time of the issue's UR5 goals; the manifest names x's order."""
-    spec, built, seconds = ur5
+    """UR5's code size (its build time is measured by `phforce bench step`, not here); the
+    manifest names x's order."""
+    spec, built = ur5
     gen = built.gen_dir
     c_bytes = sum(p.stat().st_size for p in gen.iterdir() if p.suffix in (".c", ".h"))
     assert c_bytes <= 300_000, c_bytes
     assert sum(built.emitted.instructions.values()) < 20_000
-    assert seconds < 60.0  # goal 20 s on an idle machine; the test machine is shared
     manifest = json.loads((gen / "manifest.json").read_text())
     assert manifest["law"] == "kernels"
     assert manifest["task"]["x"] == ["z", "x", "y", "rx", "ry", "rz"]
@@ -116,7 +114,7 @@ def test_ur5_budgets_and_manifest(ur5):
 def test_eigensolver_convergence_is_checked(ur5):
     """Off-line: every workspace sample converges with margin. Run time: too few sweeps is an
     error status (PHF_KERNELS_EEIG), not a silently wrong torque."""
-    spec, built, _ = ur5
+    spec, built = ur5
     report = check_jacobi_convergence(spec, built.library, samples=300)
     assert report.passed and report.margin_sweeps >= 1, report
     h = KernelsHandle(built.library, spec.name)
@@ -134,7 +132,7 @@ def test_eigensolver_convergence_is_checked(ur5):
 
 def test_singular_configuration_is_an_error(ur5):
     """Elbow stretched (q3 = 0): J is singular, the law reports an error instead of a torque."""
-    spec, built, _ = ur5
+    spec, built = ur5
     ctrl = CController(built.library, spec.name, "robust")
     q = np.array([0.0, -1.2, 0.0, -1.5, -1.5, 0.0])
     with pytest.raises(PhforceError, match="PHF_ERR_EVAL"):
@@ -146,7 +144,7 @@ def test_singular_configuration_is_an_error(ur5):
 def test_step_runs_the_general_law(ur5):
     """phf_step on the kernels path: finite torques within the limits, status OK or limit flags;
     once the torque settles inside the limits, sigma integrates."""
-    spec, built, _ = ur5
+    spec, built = ur5
     ctrl = CController(built.library, spec.name, "robust")
     ref = Reference(spec)
     # a configuration at the targets (small law torque: gravity plus the force terms)

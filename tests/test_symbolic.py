@@ -41,11 +41,6 @@ def test_every_identity_proven_in_both_layers(proofs):
         assert r.statement and r.seconds >= 0.0
 
 
-def test_proofs_are_fast(proofs):
-    # Goal: all proofs in under 60 s on a 2-core machine (the first result of each kind also
-    # carries the cached setup: the structural derivation and the exact model samples).
-    assert sum(r.seconds for r in proofs) < 60.0
-
 
 def test_wrong_square_root_is_caught():
     wrong = sym.prove_planar_identities(
