@@ -20,6 +20,20 @@ from phforce.paths import runtime_dir
 #: Flags every phforce C file must compile cleanly with.
 STRICT_FLAGS = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror")
 
+#: Symbol visibility of the libraries: only what phforce.h marks PHF_API (the runtime's public
+#: functions, the generated ``<robot>_model``) and CasADi's exported functions (the generated
+#: ``<robot>_*`` laws the Python binding calls by name) are exported; every other function of
+#: the runtime and of the generated code is hidden.
+VISIBILITY_FLAGS = (
+    "-fvisibility=hidden",
+    '-DCASADI_SYMBOL_EXPORT=__attribute__((visibility("default")))',
+)
+
+#: Link flags of the shared libraries: a library's calls into its own exported functions bind to
+#: its own copy, so libraries of different robots loaded into one process (with RTLD_GLOBAL, or
+#: as two controller plugins) each run their own runtime.
+SHARED_LINK_FLAGS = ("-shared", "-Wl,-Bsymbolic")
+
 
 #: Extra flags of the sanitizer builds of the C tests: ASan and UBSan, stop at the first report.
 SANITIZE_FLAGS = ("-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all")
@@ -58,7 +72,29 @@ def generated_sources(gen_dir: Path) -> list[Path]:
     return sorted(gen_dir / name for name in check_generated(gen_dir) if name.endswith(".c"))
 
 
-def compile_shared(gen_dir: Path, out: Path, opt: str = "-O2") -> Path:
+def archiver() -> str:
+    """The static archiver: ``$AR`` if set, else ``ar``."""
+    ar = os.environ.get("AR", "ar")
+    if shutil.which(ar) is None:
+        raise BuildError(f"archiver '{ar}' not found (set AR or install binutils)")
+    return ar
+
+
+def _archive(objs: list[Path], out: Path) -> None:
+    out.unlink(missing_ok=True)
+    proc = subprocess.run(
+        [archiver(), "rcs", str(out), *map(str, objs)], capture_output=True, text=True
+    )
+    if proc.returncode != 0:
+        raise BuildError(f"archiving {out.name} failed:\n{proc.stderr.strip()}")
+
+
+def compile_shared(
+    gen_dir: Path,
+    out: Path,
+    opt: str = "-O2",
+    static: tuple[Path, Path] | None = None,
+) -> Path:
     """Compile ``gen_dir``'s C with the runtime into the shared library ``out``; return ``out``.
 
     Only the files ``gen_dir``'s manifest lists take part, with the content it records
@@ -67,6 +103,10 @@ def compile_shared(gen_dir: Path, out: Path, opt: str = "-O2") -> Path:
     list is neither compiled nor found by an ``#include``. Each translation unit is compiled on
     its own, on up to one process per CPU at once (the CasADi kernels are by far the largest:
     most of the time of a 6-DOF build), then linked.
+
+    Everything is compiled with VISIBILITY_FLAGS and linked with SHARED_LINK_FLAGS. With
+    ``static = (robot_archive, runtime_archive)`` the same objects also go into two static
+    libraries: the generated code's and the runtime's (see docs/c-api.md, C and C++ packages).
     """
     listed = check_generated(gen_dir)
     if not any(name.endswith(".c") for name in listed):
@@ -79,7 +119,7 @@ def compile_shared(gen_dir: Path, out: Path, opt: str = "-O2") -> Path:
             (src_dir / name).write_bytes(data)
         srcs = sorted(src_dir / name for name in listed if name.endswith(".c"))
         includes = ["-I", str(runtime_dir() / "include"), "-I", str(src_dir)]
-        flags = [*STRICT_FLAGS, opt, "-fPIC", *includes]
+        flags = [*STRICT_FLAGS, opt, "-fPIC", *VISIBILITY_FLAGS, *includes]
         units = [*srcs, *runtime_sources()]
         objs = [Path(tmp) / f"{i:02d}_{src.stem}.o" for i, src in enumerate(units)]
         jobs = [
@@ -99,10 +139,13 @@ def compile_shared(gen_dir: Path, out: Path, opt: str = "-O2") -> Path:
                     f"compiling {gen_dir.name} failed at {units[i].name} "
                     f"({' '.join(jobs[i][:6])} ...):\n{proc.stderr.strip()}"
                 )
-        link = [compiler(), "-shared", *map(str, objs), "-o", str(out), "-lm"]
+        link = [compiler(), *SHARED_LINK_FLAGS, *map(str, objs), "-o", str(out), "-lm"]
         proc = subprocess.run(link, capture_output=True, text=True)
         if proc.returncode != 0:
             raise BuildError(f"linking {out.name} failed:\n{proc.stderr.strip()}")
+        if static is not None:
+            _archive(objs[: len(srcs)], static[0])
+            _archive(objs[len(srcs) :], static[1])
     return out
 
 

@@ -136,7 +136,7 @@ def _model_c(spec: RobotSpec, funcs: dict[str, cs.Function], stamp: str) -> str:
         + "    .step_law = NULL,\n"
         + f"    .tool = {funcs['tool'].name()}\n"
         + "};\n\n"
-        + f"const phf_model *{name}_model(void) {{ return &{name}_model_desc; }}\n"
+        + f"PHF_API const phf_model *{name}_model(void) {{ return &{name}_model_desc; }}\n"
     )
 
 
@@ -245,7 +245,7 @@ def _model_h(spec: RobotSpec, stamp: str) -> str:
         + f'#ifndef {guard}\n#define {guard}\n\n#include "phforce.h"\n\n'
         + '#ifdef __cplusplus\nextern "C" {\n#endif\n\n'
         + f"/** The generated robot '{spec.name}' (n = {spec.n}, m = {spec.m}). */\n"
-        + f"const phf_model *{spec.name}_model(void);\n\n"
+        + f"PHF_API const phf_model *{spec.name}_model(void);\n\n"
         + "#ifdef __cplusplus\n}\n#endif\n\n"
         + f"#endif /* {guard} */\n"
     )

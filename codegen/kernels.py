@@ -129,18 +129,18 @@ def _model_c(
         + f"    .step_law = {name}_step_law,\n"
         + f"    .tool = {funcs['tool'].name()}\n"
         + "};\n\n"
-        + f"const phf_model *{name}_model(void) {{ return &{name}_model_desc; }}\n\n"
-        + f"const phf_kernels *{name}_kernels(void) {{ return &{name}_kernels_desc; }}\n"
+        + f"PHF_API const phf_model *{name}_model(void) {{ return &{name}_model_desc; }}\n\n"
+        + f"PHF_API const phf_kernels *{name}_kernels(void) {{ return &{name}_kernels_desc; }}\n"
     )
 
 
 def _model_h(spec: RobotSpec, stamp: str) -> str:
     text = base._model_h(spec, stamp)
-    decl = f"const phf_model *{spec.name}_model(void);\n"
+    decl = f"PHF_API const phf_model *{spec.name}_model(void);\n"
     extra = (
         decl
         + "\n/** Its general-n kernels (phforce_kernels.h), for checks and benchmarks. */\n"
-        + f"const phf_kernels *{spec.name}_kernels(void);\n"
+        + f"PHF_API const phf_kernels *{spec.name}_kernels(void);\n"
     )
     text = text.replace(decl, extra)
     return text.replace(

@@ -1,5 +1,8 @@
 """The compiled runtime and generated C, object by object: strict C99, nothing that allocates or
-prints reachable from phf_step, and no global symbol without the robot's or the runtime's prefix.
+prints reachable from phf_step, and no global symbol without the robot's or the runtime's prefix;
+and the shared library linked from them exports the public API only (PHF_API in the headers, the
+generated ``<robot>_*`` functions), binds its own calls to itself (-Bsymbolic) and hides the
+runtime's internals.
 
 Every object of the runtime (runtime/src/*.c) and of each generated robot is compiled with the
 strict flags; the symbols the objects leave undefined (``nm -u``), less those another phforce
@@ -9,14 +12,21 @@ functions only. That covers everything reachable from phf_step and more.
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 from pathlib import Path
 
 import pytest
 
-from phforce.codegen.build import STRICT_FLAGS, compiler
-from phforce.paths import generated_dir, runtime_dir
+from phforce.codegen.build import (
+    SHARED_LINK_FLAGS,
+    STRICT_FLAGS,
+    VISIBILITY_FLAGS,
+    compiler,
+    exported_symbols,
+)
+from phforce.paths import PACKAGE_DIR, generated_dir, runtime_dir
 
 #: Never allowed: allocation, I/O, process control.
 FORBIDDEN = {
@@ -52,7 +62,8 @@ def _nm(args: list[str]) -> str:
 
 @pytest.fixture(scope="module", params=robots_with_generated_c())
 def objects(request, tmp_path_factory) -> tuple[str, list[Path]]:
-    """(robot, objects): runtime + generated C compiled one by one, strict flags, -O2."""
+    """(robot, objects): runtime + generated C compiled one by one, strict flags, -O2, hidden
+    visibility (as codegen/build.py compiles them)."""
     robot = request.param
     gen = generated_dir() / robot
     out = tmp_path_factory.mktemp(f"obj_{robot}")
@@ -60,7 +71,8 @@ def objects(request, tmp_path_factory) -> tuple[str, list[Path]]:
     objs = []
     for src in [*sorted((rt / "src").glob("*.c")), *sorted(gen.glob("*.c"))]:
         obj = out / (src.stem + ".o")
-        cmd = [compiler(), *STRICT_FLAGS, "-O2", "-fPIC", "-I", str(rt / "include"), "-I"]
+        cmd = [compiler(), *STRICT_FLAGS, "-O2", "-fPIC", *VISIBILITY_FLAGS]
+        cmd += ["-I", str(rt / "include"), "-I"]
         cmd += [str(gen), "-c", str(src), "-o", str(obj)]
         proc = subprocess.run(cmd, capture_output=True, text=True)
         assert proc.returncode == 0, f"strict compile of {src.name} failed:\n{proc.stderr}"
@@ -92,3 +104,54 @@ def test_every_global_symbol_is_prefixed(objects):
     assert "phf_step" in defined and f"{robot}_model" in defined
     stray = sorted(s for s in defined if not s.startswith(("phf_", f"{robot}_")))
     assert stray == [], f"symbols without the phf_ or {robot}_ prefix: {stray}"
+
+
+def public_api() -> set[str]:
+    """The functions the runtime's headers mark PHF_API."""
+    names = set()
+    for header in ("phforce.h", "phforce_kernels.h"):
+        text = (runtime_dir() / "include" / header).read_text()
+        names |= set(re.findall(r"^PHF_API [^;(]*?\b(phf_\w+)\(", text, re.M))
+    return names
+
+
+def binding_calls() -> set[str]:
+    """The runtime functions the Python binding calls by name (``lib.phf_*``)."""
+    text = "".join((PACKAGE_DIR / f).read_text() for f in ("binding.py", "kernels.py"))
+    return set(re.findall(r"\b(?:lib|L)\.(phf_\w+)", text))
+
+
+@pytest.fixture(scope="module")
+def shared(objects, tmp_path_factory) -> tuple[str, Path, list[Path]]:
+    """(robot, library, objects): the objects linked as codegen/build.py links them."""
+    robot, objs = objects
+    lib = tmp_path_factory.mktemp(f"so_{robot}") / f"lib{robot}.so"
+    cmd = [compiler(), *SHARED_LINK_FLAGS, *map(str, objs), "-o", str(lib), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    return robot, lib, objs
+
+
+def test_the_library_exports_the_public_api_only(shared):
+    robot, lib, objs = shared
+    api = public_api()
+    assert {"phf_init", "phf_step", "phf_work_size", "phf_kernels_law"} <= api
+    assert binding_calls() <= api, f"called by the binding, not PHF_API: {binding_calls() - api}"
+    exported = set(exported_symbols(lib))
+    runtime = {s for s in exported if s.startswith("phf_")}
+    assert runtime == api, f"exported {sorted(runtime - api)}, missing {sorted(api - runtime)}"
+    assert f"{robot}_model" in exported
+    assert exported - runtime == {s for s in exported if s.startswith(f"{robot}_")}
+    # internals: global in their objects (called across files), hidden in the library
+    defined = _names(_nm(["-g", "--defined-only", *map(str, objs)]), kinds="T")
+    hidden = {s for s in defined if s.startswith("phf_")} - api
+    assert "phf_la_chol" in hidden and not hidden & exported
+
+
+def test_the_library_binds_its_own_calls_to_itself(shared):
+    _, lib, _ = shared
+    readelf = shutil.which("readelf")
+    if readelf is None:
+        pytest.fail("readelf (binutils) is needed to read the dynamic section")
+    dyn = subprocess.run([readelf, "-d", str(lib)], capture_output=True, text=True, check=True)
+    assert re.search(r"\(FLAGS\)\s+.*\bSYMBOLIC\b", dyn.stdout), dyn.stdout

@@ -128,6 +128,6 @@ static const phf_model jaco2_model_desc = {
     .tool = jaco2_tool
 };
 
-const phf_model *jaco2_model(void) { return &jaco2_model_desc; }
+PHF_API const phf_model *jaco2_model(void) { return &jaco2_model_desc; }
 
-const phf_kernels *jaco2_kernels(void) { return &jaco2_kernels_desc; }
+PHF_API const phf_kernels *jaco2_kernels(void) { return &jaco2_kernels_desc; }

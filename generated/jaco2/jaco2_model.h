@@ -13,10 +13,10 @@ extern "C" {
 #endif
 
 /** The generated robot 'jaco2' (n = 6, m = 1). */
-const phf_model *jaco2_model(void);
+PHF_API const phf_model *jaco2_model(void);
 
 /** Its general-n kernels (phforce_kernels.h), for checks and benchmarks. */
-const phf_kernels *jaco2_kernels(void);
+PHF_API const phf_kernels *jaco2_kernels(void);
 
 #ifdef __cplusplus
 }

@@ -128,6 +128,6 @@ static const phf_model panda_model_desc = {
     .tool = panda_tool
 };
 
-const phf_model *panda_model(void) { return &panda_model_desc; }
+PHF_API const phf_model *panda_model(void) { return &panda_model_desc; }
 
-const phf_kernels *panda_kernels(void) { return &panda_kernels_desc; }
+PHF_API const phf_kernels *panda_kernels(void) { return &panda_kernels_desc; }

@@ -13,10 +13,10 @@ extern "C" {
 #endif
 
 /** The generated robot 'panda' (n = 7, m = 1). */
-const phf_model *panda_model(void);
+PHF_API const phf_model *panda_model(void);
 
 /** Its general-n kernels (phforce_kernels.h), for checks and benchmarks. */
-const phf_kernels *panda_kernels(void);
+PHF_API const phf_kernels *panda_kernels(void);
 
 #ifdef __cplusplus
 }

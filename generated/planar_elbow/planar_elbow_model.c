@@ -68,4 +68,4 @@ static const phf_model planar_elbow_model_desc = {
     .tool = planar_elbow_tool
 };
 
-const phf_model *planar_elbow_model(void) { return &planar_elbow_model_desc; }
+PHF_API const phf_model *planar_elbow_model(void) { return &planar_elbow_model_desc; }

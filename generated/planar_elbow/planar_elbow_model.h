@@ -12,7 +12,7 @@ extern "C" {
 #endif
 
 /** The generated robot 'planar_elbow' (n = 2, m = 1). */
-const phf_model *planar_elbow_model(void);
+PHF_API const phf_model *planar_elbow_model(void);
 
 #ifdef __cplusplus
 }

@@ -128,6 +128,6 @@ static const phf_model ur5_model_desc = {
     .tool = ur5_tool
 };
 
-const phf_model *ur5_model(void) { return &ur5_model_desc; }
+PHF_API const phf_model *ur5_model(void) { return &ur5_model_desc; }
 
-const phf_kernels *ur5_kernels(void) { return &ur5_kernels_desc; }
+PHF_API const phf_kernels *ur5_kernels(void) { return &ur5_kernels_desc; }

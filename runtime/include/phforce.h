@@ -61,6 +61,16 @@ extern "C" {
 #endif
 
 /**
+ * PHF_API marks the public functions: the runtime and the generated code are compiled with
+ * -fvisibility=hidden, so a shared library exports these and its <robot>_* entry points only.
+ */
+#if defined(__GNUC__) || defined(__clang__)
+#define PHF_API __attribute__((visibility("default")))
+#else
+#define PHF_API
+#endif
+
+/**
  * Version of the binary interface between generated code and this runtime: the layout of
  * phf_model and of the structs it points to. Generated code stores the value it was emitted for in
  * phf_model.abi_version (its first field); phf_init() and phf_monitor_init() refuse a model with
@@ -266,11 +276,11 @@ typedef struct {
 } phf_controller;
 
 /** Size of phf_controller in bytes (for bindings that allocate it opaquely). */
-size_t phf_controller_size(void);
+PHF_API size_t phf_controller_size(void);
 
 /** Bytes of work buffer a controller for `model` needs (0 for a null model or one whose
  * abi_version is not PHF_ABI_VERSION). */
-size_t phf_work_size(const phf_model *model);
+PHF_API size_t phf_work_size(const phf_model *model);
 
 /**
  * Initialise `c` for `model` and `mode` with the model's default parameters, sigma = 0 and an
@@ -280,20 +290,20 @@ size_t phf_work_size(const phf_model *model);
  * call on it returns PHF_ERR_ARG (phf_step() writes nothing to tau: without a model n is
  * unknown), the accessors return NULL and phf_cond_J() 0, until an init succeeds.
  */
-int phf_init(phf_controller *c, const phf_model *model, phf_mode mode, void *work,
+PHF_API int phf_init(phf_controller *c, const phf_model *model, phf_mode mode, void *work,
              size_t work_bytes);
 
 /**
  * Replace the parameter vector (model->n_params entries): PHF_ERR_NONFINITE for a non-finite
  * entry, PHF_ERR_ARG for kf < 0, kpi <= 0 or ksigma < 0 (and then nothing changes).
  */
-int phf_set_params(phf_controller *c, const double *params);
+PHF_API int phf_set_params(phf_controller *c, const double *params);
 
 /**
  * Set the low-pass cutoff (Hz, > 0) of the secant force-rate estimate (the estimator's
  * cutoff_hz; its state is kept).
  */
-int phf_set_fdot_cutoff(phf_controller *c, double cutoff_hz);
+PHF_API int phf_set_fdot_cutoff(phf_controller *c, double cutoff_hz);
 
 /**
  * Replace the force-rate estimator (any kind; cfg->m must equal the model's m). Validated as
@@ -301,23 +311,23 @@ int phf_set_fdot_cutoff(phf_controller *c, double cutoff_hz);
  * range (PHF_ERR_ARG, and then nothing changes); the estimator restarts from cfg's initial state
  * (S = diag(stiffness0), eta = eta0, no previous sample).
  */
-int phf_set_estimator(phf_controller *c, const phf_estimator_config *cfg);
+PHF_API int phf_set_estimator(phf_controller *c, const phf_estimator_config *cfg);
 
 /** The controller's estimator (config, S, eta, the last estimate); NULL for a null controller
  * or one without a model (a failed init). */
-const phf_estimator *phf_get_estimator(const phf_controller *c);
+PHF_API const phf_estimator *phf_get_estimator(const phf_controller *c);
 
 /**
  * Replace the limits phf_step() applies (validated: see phf_limits; PHF_ERR_ARG when one is out
  * of range or NaN, and then nothing changes).
  */
-int phf_set_limits(phf_controller *c, const phf_limits *limits);
+PHF_API int phf_set_limits(phf_controller *c, const phf_limits *limits);
 
 /** The limits phf_step() applies (NULL for a null controller or one without a model). */
-const phf_limits *phf_get_limits(const phf_controller *c);
+PHF_API const phf_limits *phf_get_limits(const phf_controller *c);
 
 /** Reset sigma, the estimator (to its configuration's initial state) and the previous torque. */
-int phf_reset(phf_controller *c);
+PHF_API int phf_reset(phf_controller *c);
 
 /**
  * One servo step: check the inputs and cond_2(J(q)) against the limits, estimate fdot with the
@@ -330,7 +340,7 @@ int phf_reset(phf_controller *c);
  * anti-windup box. Returns PHF_OK, PHF_LIMIT_* flags or a fault with
  * the safe torque (see "Safety" above); `tau` is always finite.
  */
-int phf_step(phf_controller *c, const double *q, const double *qdot, const double *f, double dt,
+PHF_API int phf_step(phf_controller *c, const double *q, const double *qdot, const double *f, double dt,
              double *tau);
 
 /* ---------------------------------------------------------------------------------------------
@@ -349,18 +359,18 @@ int phf_step(phf_controller *c, const double *q, const double *qdot, const doubl
  * R'R - I and det R - 1). After phf_init() the mount is the identity (the sensor frame is the
  * end-effector frame).
  */
-int phf_set_sensor_mount(phf_controller *c, const phf_sensor_mount *mount);
+PHF_API int phf_set_sensor_mount(phf_controller *c, const phf_sensor_mount *mount);
 
 /**
  * Set the payload and bias (see phf_payload). PHF_ERR_ARG (nothing changes) for a non-finite
  * entry or a negative mass. After phf_init() the payload is zero (mass 0, no bias); phf_reset()
  * keeps the mount and the payload.
  */
-int phf_set_payload(phf_controller *c, const phf_payload *payload);
+PHF_API int phf_set_payload(phf_controller *c, const phf_payload *payload);
 
 /** The controller's sensor mount and payload (NULL for a null controller). */
-const phf_sensor_mount *phf_get_sensor_mount(const phf_controller *c);
-const phf_payload *phf_get_payload(const phf_controller *c);
+PHF_API const phf_sensor_mount *phf_get_sensor_mount(const phf_controller *c);
+PHF_API const phf_payload *phf_get_payload(const phf_controller *c);
 
 /**
  * The force f (m) from a sensor wrench (force, torque: 3 each, sensor frame, about the sensor
@@ -380,7 +390,7 @@ const phf_payload *phf_get_payload(const phf_controller *c);
  * wrench), PHF_ERR_EVAL (a kernel failed or wrote a non-finite value) or PHF_ERR_SINGULAR (J
  * singular: a zero pivot); f is then not to be used.
  */
-int phf_wrench_force(phf_controller *c, const double *q, const double *force,
+PHF_API int phf_wrench_force(phf_controller *c, const double *q, const double *force,
                      const double *torque, double *f, double *wrench);
 
 /**
@@ -392,7 +402,7 @@ int phf_wrench_force(phf_controller *c, const double *q, const double *force,
  * fault of the mapping). The mapping evaluates the model's jacobian kernel, and phf_step()
  * evaluates it (or step_factor) once more: the same work on every call.
  */
-int phf_step_wrench(phf_controller *c, const double *q, const double *qdot, const double *force,
+PHF_API int phf_step_wrench(phf_controller *c, const double *q, const double *qdot, const double *force,
                     const double *torque, double dt, double *tau, double *f_out);
 
 /*
@@ -402,31 +412,31 @@ int phf_step_wrench(phf_controller *c, const double *q, const double *qdot, cons
  */
 
 /** Pure robust law (eqs 27-34): tau (n) and sigma_dot (m) for the given state; no side effects. */
-int phf_law(phf_controller *c, const double *q, const double *qdot, const double *f,
+PHF_API int phf_law(phf_controller *c, const double *q, const double *qdot, const double *f,
             const double *fdot, const double *sigma, double *tau, double *sigma_dot);
 
 /** Pure standard law (eq 16): tau (n); no side effects. */
-int phf_law_standard(phf_controller *c, const double *q, const double *qdot, const double *f,
+PHF_API int phf_law_standard(phf_controller *c, const double *q, const double *qdot, const double *f,
                      double *tau);
 
 /**
  * Model terms for checks: x (n), J (n*n), M (n*n), T (n*n), pi (n), C_skew (n*n), C_sym (n*n);
  * matrices column-major (CasADi's layout). Any output pointer may be NULL.
  */
-int phf_terms(phf_controller *c, const double *q, const double *qdot, double *x, double *J,
+PHF_API int phf_terms(phf_controller *c, const double *q, const double *qdot, double *x, double *J,
               double *M, double *T, double *pi, double *C_skew, double *C_sym);
 
 /** The integral state sigma (m entries); NULL for a null controller or one without a model. */
-const double *phf_sigma(const phf_controller *c);
+PHF_API const double *phf_sigma(const phf_controller *c);
 
 /** The current force-rate estimate (m entries); NULL for a null controller or one without a
  * model. */
-const double *phf_fdot(const phf_controller *c);
+PHF_API const double *phf_fdot(const phf_controller *c);
 
 /** cond_2(J) at the last phf_step()'s q (0 before the first step; +INFINITY when singular).
  * n <= 2 in closed form; n > 2 an upper bound by a fixed-sweep Jacobi eigensolver on J'J and
  * Weyl's inequality, equal to cond_2(J) to the rounding of J'J (relative eps cond_2(J)^2). */
-double phf_cond_J(const phf_controller *c);
+PHF_API double phf_cond_J(const phf_controller *c);
 
 /**
  * Closed-loop energy, online form (eq 38): Jcl = 1/2 z.z + U + 1/(2 ksigma) |sigma - d_hat|^2,
@@ -435,7 +445,7 @@ double phf_cond_J(const phf_controller *c);
  * terms; y (n, may be NULL) = J^-1 T z, the passive output (a torque perturbation dtau adds
  * y'dtau to dJcl/dt). Pure: uses the controller's parameters and work buffer only.
  */
-int phf_energy(phf_controller *c, const double *q, const double *qdot, const double *f,
+PHF_API int phf_energy(phf_controller *c, const double *q, const double *qdot, const double *f,
                const double *sigma, const double *k_hat, const double *d_hat, double *jcl,
                double *parts, double *y);
 
@@ -466,13 +476,13 @@ typedef struct {
 } phf_monitor;
 
 /** Initialise a monitor with the model's [monitor] defaults (PHF_ERR_ABI as phf_init). */
-int phf_monitor_init(phf_monitor *mon, const phf_model *model);
+PHF_API int phf_monitor_init(phf_monitor *mon, const phf_model *model);
 
 /**
  * One monitor update (see phf_monitor): PHF_OK, PHF_MONITOR_FLAG when Jcl rose by more than the
  * bound, or an error (non-finite input or energy: the monitor restarts at the next update).
  */
-int phf_monitor_update(phf_monitor *mon, phf_controller *c, const double *q, const double *qdot,
+PHF_API int phf_monitor_update(phf_monitor *mon, phf_controller *c, const double *q, const double *qdot,
                        const double *f, const double *tau, double dt);
 
 /* ---------------------------------------------------------------------------------------------
@@ -482,17 +492,17 @@ int phf_monitor_update(phf_monitor *mon, phf_controller *c, const double *q, con
  * ------------------------------------------------------------------------------------------- */
 
 /** Initialise from cfg; PHF_ERR_ARG when a field is outside its documented range. */
-int phf_estimator_init(phf_estimator *e, const phf_estimator_config *cfg);
+PHF_API int phf_estimator_init(phf_estimator *e, const phf_estimator_config *cfg);
 
 /** Back to the initial state of its configuration. */
-int phf_estimator_reset(phf_estimator *e);
+PHF_API int phf_estimator_reset(phf_estimator *e);
 
 /**
  * One update with the current f, r, rdot (m each) and the time since the previous update; writes
  * the estimate to fdot. The first update only stores f and r (estimate 0, or S rdot for Broyden).
  * Non-finite input: PHF_ERR_NONFINITE, fdot = the previous estimate, state unchanged.
  */
-int phf_estimator_update(phf_estimator *e, const double *f, const double *r, const double *rdot,
+PHF_API int phf_estimator_update(phf_estimator *e, const double *f, const double *r, const double *rdot,
                          double dt, double *fdot);
 
 #ifdef __cplusplus

@@ -60,28 +60,28 @@ typedef struct {
 } phf_kernels;
 
 /** Robust law, signature of phf_model.law: (q, qdot, f, fdot, sigma, params) -> (tau, sdot). */
-int phf_kernels_law(const phf_kernels *k, const double **arg, double **res, phf_int *iw, double *w);
+PHF_API int phf_kernels_law(const phf_kernels *k, const double **arg, double **res, phf_int *iw, double *w);
 
 /** Standard law, signature of phf_model.law_standard: (q, qdot, f, params) -> tau. */
-int phf_kernels_law_standard(const phf_kernels *k, const double **arg, double **res, phf_int *iw,
+PHF_API int phf_kernels_law_standard(const phf_kernels *k, const double **arg, double **res, phf_int *iw,
                              double *w);
 
 /** Terms, signature of phf_model.terms: (q, qdot) -> (x, J, M, T, pi, C_skew, C_sym). */
-int phf_kernels_terms(const phf_kernels *k, const double **arg, double **res, phf_int *iw,
+PHF_API int phf_kernels_terms(const phf_kernels *k, const double **arg, double **res, phf_int *iw,
                       double *w);
 
 /**
  * Closed-loop energy, signature of phf_model.energy (derive/monitor.py):
  * (q, qdot, f, sigma, params, k_hat, d_hat) -> (Jcl, parts (3), y (n)).
  */
-int phf_kernels_energy(const phf_kernels *k, const double **arg, double **res, phf_int *iw,
+PHF_API int phf_kernels_energy(const phf_kernels *k, const double **arg, double **res, phf_int *iw,
                        double *w);
 
 /**
  * The eigensolver's relative off-diagonal residual at q (for the off-line convergence check):
  * writes it to *residual; returns a PHF_KERNELS_* code (EEIG is not raised here).
  */
-int phf_kernels_residual(const phf_kernels *k, const double *q, phf_int *iw, double *w,
+PHF_API int phf_kernels_residual(const phf_kernels *k, const double *q, phf_int *iw, double *w,
                          double *residual);
 
 #ifdef __cplusplus
