@@ -26,6 +26,7 @@ from phforce.codegen.build import compile_shared, compiler
 from phforce.codegen.emit import EmitResult, library_versions
 from phforce.codegen.kernels import emit_any
 from phforce.codegen.manifest import check_generated
+from phforce.cpackage import RUNTIME_ARCHIVE, package_files, write_package
 from phforce.derive.general import derive_any
 from phforce.derive.model import build_rigid_body_model, crosscheck_with_pinocchio
 from phforce.errors import BuildError, SpecError
@@ -202,7 +203,8 @@ def _replace_dir(new: Path, target: Path, trash: Path) -> None:
 
 def build_robot(spec: RobotSpec, out_dir: Path, log: Log = _quiet) -> BuildResult:
     """Derive, emit into ``out_dir/generated/<robot>`` and compile ``out_dir/lib<robot>.so``, with
-    its build stamp (:func:`build_stamp`) beside it.
+    its build stamp (:func:`build_stamp`) beside it, and the C package (:mod:`phforce.cpackage`:
+    the static libraries, ``include/``, ``cmake/`` and ``pkgconfig/``).
 
     The spec is validated before anything is written; the build runs in a staging folder inside
     ``out_dir`` under its lock (:func:`locked_out_dir`), and its outputs replace the earlier ones
@@ -224,6 +226,21 @@ def _staging_dir(out_dir: Path) -> Path:
         raise BuildError(f"cannot write into {out_dir}: {exc.strerror}") from None
 
 
+def _version() -> str:
+    from phforce import __version__
+
+    return str(__version__)
+
+
+def _install_package(pkg: Path, out_dir: Path) -> None:
+    """Move the C package's files (:mod:`phforce.cpackage`) from ``pkg`` into ``out_dir``, one
+    file at a time (``include/`` may hold the headers of other robots built into ``out_dir``)."""
+    for path in sorted(p for p in pkg.rglob("*") if p.is_file()):
+        target = out_dir / path.relative_to(pkg)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(path, target)
+
+
 def _build_locked(spec: RobotSpec, out_dir: Path, log: Log) -> BuildResult:
     """:func:`build_robot` once the spec is validated and ``out_dir`` locked."""
     gen = out_dir / "generated" / spec.name
@@ -233,15 +250,21 @@ def _build_locked(spec: RobotSpec, out_dir: Path, log: Log) -> BuildResult:
         gen_tmp = staging / "generated" / spec.name
         emitted, model_check, seconds = emit_spec(spec, gen_tmp, log, validated=True, shown=gen)
         t0 = time.perf_counter()
-        lib_tmp = compile_shared(gen_tmp, staging / lib.name)
+        pkg_tmp = staging / "package"
+        archives = (pkg_tmp / f"lib{spec.name}.a", pkg_tmp / RUNTIME_ARCHIVE)
+        pkg_tmp.mkdir()
+        lib_tmp = compile_shared(gen_tmp, staging / lib.name, static=archives)
         seconds["compile"] = time.perf_counter() - t0
+        stamp = build_stamp(gen_tmp)
+        write_package(spec.name, gen_tmp, pkg_tmp, stamp["runtime_sha256"], _version())
         stamp_tmp = stamp_path(lib_tmp)
-        stamp_tmp.write_text(json.dumps(build_stamp(gen_tmp), indent=2, sort_keys=True) + "\n")
+        stamp_tmp.write_text(json.dumps(stamp, indent=2, sort_keys=True) + "\n")
         # install: the stamp goes first and comes back last, so that an interrupted install
         # reads as stale (stale_reason) and is rebuilt
         stamp_path(lib).unlink(missing_ok=True)
         _replace_dir(gen_tmp, gen, staging / "previous")
         os.replace(lib_tmp, lib)
+        _install_package(pkg_tmp, out_dir)
         os.replace(stamp_tmp, stamp_path(lib))
     except OSError as exc:
         raise BuildError(f"cannot write the build into {out_dir}: {exc}") from None
@@ -302,7 +325,8 @@ def _read_json(path: Path) -> dict | None:
 def stale_reason(spec: RobotSpec, out_dir: Path) -> str | None:
     """Why the build of ``spec`` in ``out_dir`` cannot be reused; None when it can.
 
-    Reusable: ``out_dir/lib<robot>.so`` and ``out_dir/generated/<robot>`` exist, the manifest's
+    Reusable: ``out_dir/lib<robot>.so``, ``out_dir/generated/<robot>`` and the C package's files
+    (:func:`~phforce.cpackage.package_files`) exist, the manifest's
     ``spec_sha256`` is ``spec.digest()``, its ``libraries`` are the installed versions, and the
     build stamp beside the library equals :func:`build_stamp` of the generated folder now.
     A current manifest whose files are not there as it records them (a file edited or deleted
@@ -313,6 +337,9 @@ def stale_reason(spec: RobotSpec, out_dir: Path) -> str | None:
     lib = out_dir / f"lib{spec.name}.so"
     if not lib.is_file():
         return f"no library {lib.name}"
+    missing = [name for name in package_files(spec.name) if not (out_dir / name).exists()]
+    if missing:
+        return f"no {missing[0]} (the C package)"
     manifest = _read_json(gen / "manifest.json")
     if manifest is None:
         return f"no readable manifest in {gen}"

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import fcntl
 from pathlib import Path
+from typing import Any
 
 import pytest
 from conftest import copy_spec
@@ -36,7 +37,7 @@ def built(tmp_path_factory):
     return spec, out
 
 
-def _failing_compile(gen_dir: Path, out: Path, opt: str = "-O2") -> Path:
+def _failing_compile(gen_dir: Path, out: Path, opt: str = "-O2", **kw: object) -> Path:
     out.write_bytes(b"half a library")
     raise BuildError(f"compiling {gen_dir.name} failed (test)")
 
@@ -78,7 +79,7 @@ def test_the_build_holds_the_folder_lock(built, tmp_path, monkeypatch):
     seen: list[str] = []
     compile_shared = pipeline.compile_shared
 
-    def probing_compile(gen_dir: Path, lib: Path, opt: str = "-O2") -> Path:
+    def probing_compile(gen_dir: Path, lib: Path, opt: str = "-O2", **kw: Any) -> Path:
         with open(out / LOCK_NAME) as fh:  # another open file: flock must refuse it
             try:
                 fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -86,7 +87,7 @@ def test_the_build_holds_the_folder_lock(built, tmp_path, monkeypatch):
             except BlockingIOError:
                 seen.append("held")
         assert not (out / "generated").exists()  # nothing is in place before the build ends
-        return compile_shared(gen_dir, lib, opt)
+        return compile_shared(gen_dir, lib, opt, **kw)
 
     monkeypatch.setattr(pipeline, "compile_shared", probing_compile)
     result = build_robot(spec, out)
@@ -94,8 +95,10 @@ def test_the_build_holds_the_folder_lock(built, tmp_path, monkeypatch):
     assert result.library == out / "libmy_elbow.so" and result.library.is_file()
     assert all(f.parent == out / "generated" / "my_elbow" and f.is_file()
                for f in result.emitted.files)
-    assert sorted(p.name for p in out.iterdir()) == [LOCK_NAME, "generated", "libmy_elbow.so",
-                                                     "libmy_elbow.so.build.json"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        LOCK_NAME, "cmake", "generated", "include", "libmy_elbow.a", "libmy_elbow.so",
+        "libmy_elbow.so.build.json", "libphforce_runtime.a", "pkgconfig",
+    ]  # fmt: skip
 
 
 def test_derive_into_a_file_is_refused(built, tmp_path, capsys):
