@@ -19,6 +19,7 @@ from pathlib import Path
 
 import pytest
 
+from phforce.cpackage import package_files
 from phforce.paths import REPO_ROOT, generated_dir, runtime_dir
 from phforce.pipeline import differing_files
 from phforce.spec import ROBOTS_DIR, shipped_robots
@@ -133,6 +134,11 @@ def test_the_installed_copy_derives_and_compiles_ur5(installed, tmp_path):
     proc = _run(installed, tmp_path, "-m", "phforce", "derive", "ur5", "--out", str(out))
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert (out / "libur5.so").is_file()
+    # and the C package, its headers from the installed runtime
+    assert all((out / name).exists() for name in package_files("ur5"))
+    assert (out / "include" / "phforce.h").read_bytes() == (
+        installed / "phforce" / "_runtime" / "include" / "phforce.h"
+    ).read_bytes()
     # what the installed generator emits is the C the wheel ships
     shipped = installed / "phforce" / "_generated" / "ur5"
     assert differing_files(out / "generated" / "ur5", shipped) == []
