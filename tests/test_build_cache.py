@@ -85,6 +85,18 @@ def test_a_missing_manifest_rebuilds(first, tmp_path):
     assert stale_reason(spec, out) is None
 
 
+@pytest.mark.parametrize("missing", ["libmy_elbow.a", "pkgconfig/phforce_my_elbow.pc"])
+def test_a_build_without_its_c_package_rebuilds(first, tmp_path, missing):
+    spec, out, _ = first
+    out = clone(out, tmp_path)
+    (out / missing).unlink()
+    assert stale_reason(spec, out) == f"no {missing} (the C package)"
+    logs: list[str] = []
+    build = cached_build(spec, out, logs.append)
+    assert not build.reused and (out / missing).is_file()
+    assert stale_reason(spec, out) is None
+
+
 def _edit_json(path: Path, key: str, value: object) -> None:
     doc = json.loads(path.read_text())
     doc[key] = value
