@@ -2,8 +2,8 @@
 //
 // The constructor sizes and allocates the work buffer (phf_work_size) and initialises the
 // controller; update() only calls phf_step and allocates nothing. A Controller is neither
-// copyable nor movable: the phf_controller holds pointers into its own work buffer, so it stays
-// where it was built (hold it in a std::optional or a std::unique_ptr to create it later).
+// copyable nor movable: the phf_controller holds pointers into the work buffer phf_init was
+// given, and a copy would share it (hold a Controller in a std::unique_ptr to build it later).
 #ifndef PHFORCE_CONTROLLER_HPP
 #define PHFORCE_CONTROLLER_HPP
 
