@@ -128,6 +128,6 @@ static const phf_model ur5_surface_model_desc = {
     .tool = ur5_surface_tool
 };
 
-const phf_model *ur5_surface_model(void) { return &ur5_surface_model_desc; }
+PHF_API const phf_model *ur5_surface_model(void) { return &ur5_surface_model_desc; }
 
-const phf_kernels *ur5_surface_kernels(void) { return &ur5_surface_kernels_desc; }
+PHF_API const phf_kernels *ur5_surface_kernels(void) { return &ur5_surface_kernels_desc; }

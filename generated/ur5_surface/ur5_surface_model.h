@@ -13,10 +13,10 @@ extern "C" {
 #endif
 
 /** The generated robot 'ur5_surface' (n = 6, m = 3). */
-const phf_model *ur5_surface_model(void);
+PHF_API const phf_model *ur5_surface_model(void);
 
 /** Its general-n kernels (phforce_kernels.h), for checks and benchmarks. */
-const phf_kernels *ur5_surface_kernels(void);
+PHF_API const phf_kernels *ur5_surface_kernels(void);
 
 #ifdef __cplusplus
 }
