@@ -31,8 +31,11 @@ from phforce.schema import SCHEMA_VERSION
 PARTS = ("step", "pinocchio")
 #: Parts run only when named (``phforce bench verify``): the throughput of ``phforce verify``'s
 #: proof checks (``benchmarks/bench_verify.py``: 1e5 states per robot, a few minutes; keys
-#: ``verify.<robot>.states_per_s`` and the rest, ``verify.goal_met``).
-OPTIONAL_PARTS = ("verify",)
+#: ``verify.<robot>.states_per_s`` and the rest, ``verify.goal_met``); the C++ peer of ur5's
+#: phf_law on Pinocchio + Eigen (``benchmarks/bench_peer.py``: a build of a few minutes, checked
+#: against phf_law to 1e-8 before it is timed; keys ``peer.ur5.*`` and
+#: ``ratio.ur5.peer_tuned_over_step``).
+OPTIONAL_PARTS = ("verify", "peer")
 
 
 def bench_dir() -> Path:

@@ -103,3 +103,52 @@ def test_eigensolver_benchmark_runs(tmp_path):
     assert doc["n"] == 6 and doc["states"] == 1000
     for key in ("a", "g", "pair"):
         assert doc[key]["median_ns"] > 0.0 and doc[key]["p99_ns"] >= doc[key]["median_ns"]
+
+
+def _load_bench_peer():
+    path = REPO_ROOT / "benchmarks" / "bench_peer.py"
+    spec = importlib.util.spec_from_file_location("bench_peer", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["bench_peer"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_peer_is_an_optional_part(tmp_path, monkeypatch):
+    """`phforce bench peer` runs the C++ peer only when named (its build takes minutes)."""
+    assert "peer" in bench.OPTIONAL_PARTS and "peer" not in bench.PARTS
+    assert (REPO_ROOT / "benchmarks" / "bench_peer.py").is_file()
+    assert (REPO_ROOT / "benchmarks" / "peer" / "ur5_peer.cpp").is_file()
+    monkeypatch.setattr(bench, "bench_dir", lambda: tmp_path)
+    for part in ("step", "pinocchio"):
+        _fake_part(tmp_path, part, "json.dump({}, open(a.json, 'w'))\n")
+    _fake_part(tmp_path, "peer", "sys.exit(5)\n")
+    assert bench.run_bench()["bench.parts"] == ["step", "pinocchio"]  # not run by default
+    with pytest.raises(CheckFailed, match="bench_peer.py \\(exit 5\\)"):
+        bench.run_bench(["peer"])
+
+
+def test_peer_refuses_a_mismatching_result():
+    """The driver times nothing unless both variants match phf_law to the tolerance; its ratios
+    are the medians of the per-repetition ratios (no C++ is compiled here)."""
+    bp = _load_bench_peer()
+    times = {"peer_tuned": [20.0, 30.0, 40.0], "peer_textbook": [50.0, 60.0, 70.0],
+             "law": [4.0, 5.0, 6.0], "step": [4.0, 6.0, 8.0], "crba_jacobians": [1.0, 1.0, 1.0],
+             "clock_overhead": [0.0, 0.0, 0.0]}  # fmt: skip
+    good = {"refused": False, "max_rel_diff_tuned": 1e-13, "max_rel_diff_textbook": 2e-13,
+            "states_checked": 2000, "iterations": 10, "repetitions": 3, **times}  # fmt: skip
+    doc = bp.summarise(good)
+    assert doc["peer.ur5.max_rel_diff"] == 2e-13
+    assert doc["peer.ur5.tuned_ns_median"] == 30.0 and doc["peer.ur5.tuned_ns_spread"] == 20.0
+    assert doc["ratio.ur5.peer_tuned_over_step"] == 5.0  # median of 5, 5, 5
+    assert doc["ratio.ur5.peer_textbook_over_step"] == 10.0  # median of 12.5, 10, 8.75
+    for bad in (
+        {**good, "max_rel_diff_textbook": 3e-8},
+        {**good, "max_rel_diff_tuned": float("nan")},
+        {**good, "refused": True},
+        {"refused": True, "max_rel_diff_tuned": 1e-3, "max_rel_diff_textbook": 1e-3},
+    ):
+        with pytest.raises(bp.BenchError, match="not timed"):
+            bp.summarise(bad)
+    with pytest.raises(bp.BenchError, match="not timed"):
+        bp.summarise(good, tolerance=1e-14)
