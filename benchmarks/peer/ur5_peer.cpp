@@ -48,8 +48,12 @@ extern "C" const phf_model* ur5_model(void);
 
 namespace {
 
-using Mat = Eigen::MatrixXd;
-using Vec = Eigen::VectorXd;
+// n = 6 at compile time (fixed-size Eigen: no heap allocation in the law); m at run time
+constexpr int kN = 6;
+using Mat = Eigen::Matrix<double, kN, kN>;
+using Vec = Eigen::Matrix<double, kN, 1>;
+using VecX = Eigen::VectorXd;
+using Mat3n = Eigen::Matrix<double, 3, kN>;
 using Mat3 = Eigen::Matrix3d;
 using Vec3 = Eigen::Vector3d;
 using Mat6 = Eigen::Matrix<double, 6, 6>;
@@ -114,7 +118,8 @@ struct Task {
 };
 
 struct Out {
-  Vec tau, sigma_dot;
+  Vec tau;
+  VecX sigma_dot;
 };
 
 // the law once x, J, dJ_j (n x n each), M, dM_j, g are known: T, pi, C(x, pi) kpi dU/dx'
@@ -128,11 +133,11 @@ struct LawInputs {
   Vec g;
 };
 
-Out law_from_terms(const Task& t, const LawInputs& in, const Vec& qdot, const Vec& f,
-                   const Vec& fdot, const Vec& sigma, bool full_c) {
+Out law_from_terms(const Task& t, const LawInputs& in, const Vec& qdot, const VecX& f,
+                   const VecX& fdot, const VecX& sigma, bool full_c) {
   const int n = static_cast<int>(in.x.size()), m = t.m;
   const double kf = t.params[0], ks = t.params[1], kpi = t.params[2], ksigma = t.params[3];
-  Vec fstar(m), sstar(n - m), ks_s(n - m);
+  VecX fstar(m), sstar(n - m), ks_s(n - m);
   for (int i = 0; i < m; ++i) fstar[i] = t.params[4 + i];
   for (int i = 0; i < n - m; ++i) {
     sstar[i] = t.params[4 + m + i];
@@ -209,16 +214,16 @@ Out law_from_terms(const Task& t, const LawInputs& in, const Vec& qdot, const Ve
 
 // pose chart: x, J, dJ_j from the tool position e, rotation R (task frame), Jacobians je, jw and
 // their derivatives (task frame)
-void pose_chart(const Task& t, const Vec3& e, const Mat3& rot, const Mat& je, const Mat& jw,
-                const std::vector<Mat>& hess, const std::vector<Mat>& dw, LawInputs& in) {
+void pose_chart(const Task& t, const Vec3& e, const Mat3& rot, const Mat3n& je, const Mat3n& jw,
+                const std::vector<Mat3n>& hess, const std::vector<Mat3n>& dw, LawInputs& in) {
   const int n = static_cast<int>(je.cols());
   const Vec3 phi = so3_log(t.r_ref.transpose() * rot);
   double beta, dbeta;
   const Mat3 jinv = so3_jl_inv(phi, beta, dbeta);
-  const Mat om = t.r_ref.transpose() * jw;
-  const Mat jphi = jinv * om;
+  const Mat3n om = t.r_ref.transpose() * jw;
+  const Mat3n jphi = jinv * om;
   const Mat3 P = skew(phi);
-  Vec xn(6);
+  Vec xn;
   xn << e, phi;
   Mat Jn(6, n);
   Jn << je, jphi;
@@ -275,7 +280,7 @@ struct Peer {
   }
 
   // tuned: one kinematics pass, one crba, derivatives by cross products
-  Out tuned(const Vec& q, const Vec& qdot, const Vec& f, const Vec& fdot, const Vec& sigma) {
+  Out tuned(const Vec& q, const Vec& qdot, const VecX& f, const VecX& fdot, const VecX& sigma) {
     LawInputs in;
     pinocchio::computeJointJacobians(model, data, q);  // forward kinematics + world-frame S
     pinocchio::updateFramePlacement(model, data, ee);
@@ -319,14 +324,13 @@ struct Peer {
     }
     // tool: world position, linear/angular Jacobian columns and their derivatives
     const Vec3 pe = data.oMf[ee].translation();
-    Mat je(3, n), jw(3, n);
+    Mat3n je, jw;
     for (int j = 0; j < n; ++j) {
       const Vec6& sj = S[static_cast<std::size_t>(j)];
       jw.col(j) = sj.tail<3>();
       je.col(j) = sj.head<3>() + sj.tail<3>().cross(pe);
     }
-    std::vector<Mat> hess(static_cast<std::size_t>(n), Mat(3, n)),
-        dw(static_cast<std::size_t>(n), Mat(3, n));
+    std::vector<Mat3n> hess(static_cast<std::size_t>(n)), dw(static_cast<std::size_t>(n));
     for (int k = 0; k < n; ++k) {
       const Vec6& sk = S[static_cast<std::size_t>(k)];
       const Vec3 dek = je.col(k);
@@ -347,7 +351,7 @@ struct Peer {
   }
 
   // textbook: phforce/reference.py's way
-  Out textbook(const Vec& q, const Vec& qdot, const Vec& f, const Vec& fdot, const Vec& sigma) {
+  Out textbook(const Vec& q, const Vec& qdot, const VecX& f, const VecX& fdot, const VecX& sigma) {
     LawInputs in;
     const auto frame = pinocchio::LOCAL_WORLD_ALIGNED;
     pinocchio::computeJointJacobians(model, data, q);
@@ -356,9 +360,9 @@ struct Peer {
     pinocchio::getFrameJacobian(model, data, ee, frame, jac);
     const Vec3 e = rb.transpose() * (data.oMf[ee].translation() - pb);
     const Mat3 rot = rb.transpose() * data.oMf[ee].rotation();
-    const Mat je = rb.transpose() * jac.topRows<3>();
-    const Mat jw = rb.transpose() * jac.bottomRows<3>();
-    std::vector<Mat> hess(static_cast<std::size_t>(n)), dw(static_cast<std::size_t>(n));
+    const Mat3n je = rb.transpose() * jac.topRows<3>();
+    const Mat3n jw = rb.transpose() * jac.bottomRows<3>();
+    std::vector<Mat3n> hess(static_cast<std::size_t>(n)), dw(static_cast<std::size_t>(n));
     pinocchio::Data::Matrix6x djdt = pinocchio::Data::Matrix6x::Zero(6, n);
     for (int j = 0; j < n; ++j) {
       pinocchio::computeJointJacobiansTimeVariation(model, data, q, Vec::Unit(n, j));
@@ -416,6 +420,10 @@ double median(std::vector<double> v) {
 int main(int argc, char** argv) {
   const phf_model* pm = ur5_model();
   const int n = pm->n, m = pm->m;
+  if (n != kN) {
+    std::fprintf(stderr, "the peer is built for n = %d, the model has %d\n", kN, n);
+    return 2;
+  }
   const int need = 5 + n + 9 + n * n + 6;
   if (argc != need) {
     std::fprintf(stderr,
@@ -459,12 +467,12 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "bad states file\n");
     return 2;
   }
-  auto unpack = [&](const std::vector<double>& s, Vec& q, Vec& qd, Vec& f, Vec& fd, Vec& sg) {
+  auto unpack = [&](const std::vector<double>& s, Vec& q, Vec& qd, VecX& f, VecX& fd, VecX& sg) {
     q = Eigen::Map<const Vec>(s.data(), n);
     qd = Eigen::Map<const Vec>(s.data() + n, n);
-    f = Eigen::Map<const Vec>(s.data() + 2 * n, m);
-    fd = Eigen::Map<const Vec>(s.data() + 2 * n + m, m);
-    sg = Eigen::Map<const Vec>(s.data() + 2 * n + 2 * m, m);
+    f = Eigen::Map<const VecX>(s.data() + 2 * n, m);
+    fd = Eigen::Map<const VecX>(s.data() + 2 * n + m, m);
+    sg = Eigen::Map<const VecX>(s.data() + 2 * n + 2 * m, m);
   };
   // agreement check before any timing
   double worst[2] = {0.0, 0.0};
@@ -472,7 +480,8 @@ int main(int argc, char** argv) {
   std::vector<double> tau_c(static_cast<std::size_t>(n)), sd_c(static_cast<std::size_t>(m));
   for (const auto* set : {&traj, &rnd}) {
     for (const auto& s : *set) {
-      Vec q, qd, f, fd, sg;
+      Vec q, qd;
+      VecX f, fd, sg;
       unpack(s, q, qd, f, fd, sg);
       if (phf_law(&cl, q.data(), qd.data(), f.data(), fd.data(), sg.data(), tau_c.data(),
                   sd_c.data()) != PHF_OK) {
@@ -508,9 +517,11 @@ int main(int argc, char** argv) {
   std::vector<double> t(static_cast<std::size_t>(iters));
   double checksum = 0.0, tau[PHF_MAX_N], sd[PHF_MAX_M];
   // pre-unpacked trajectory
-  std::vector<Vec> Q, QD, F, FD, SG;
+  std::vector<Vec> Q, QD;
+  std::vector<VecX> F, FD, SG;
   for (const auto& s : traj) {
-    Vec q, qd, f, fd, sg;
+    Vec q, qd;
+      VecX f, fd, sg;
     unpack(s, q, qd, f, fd, sg);
     Q.push_back(q), QD.push_back(qd), F.push_back(f), FD.push_back(fd), SG.push_back(sg);
   }
