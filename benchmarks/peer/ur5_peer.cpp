@@ -3,7 +3,7 @@
 // computed in C++ without CasADi, in two variants, and timed against phf_law and phf_step of the
 // generated C in one process (benchmarks/bench_peer.py builds and runs it).
 //
-//   tuned     one forward kinematics + world-frame joint Jacobians, one crba, dM/dq from the
+//   tuned     one forward kinematics + world-frame joint Jacobians, one crba, dM/dq and g(q) from the
 //             world-frame composite inertias and the motion subspaces (cross products), the tool
 //             Hessian by cross products, dT/dq_j applied to one vector in A's eigenbasis, and only
 //             the product C(x, pi) w (no C matrix);
@@ -306,17 +306,24 @@ struct Peer {
     in.dM.assign(static_cast<std::size_t>(n), Mat::Zero(n, n));
     for (int k = 1; k < n; ++k) {
       const auto uk = static_cast<std::size_t>(k);
-      std::vector<Vec6> ksx(static_cast<std::size_t>(n));  // S_k x S_i
-      for (int i = 0; i < n; ++i) ksx[static_cast<std::size_t>(i)] = cross_motion(S[uk], S[static_cast<std::size_t>(i)]);
+      Vec6 ksx[kN], icks[kN], ics[kN];  // S_k x S_i, Ic_k (S_k x S_i), Ic_k S_i
+      for (int i = 0; i < n; ++i) {
+        const auto ui = static_cast<std::size_t>(i);
+        ksx[i] = cross_motion(S[uk], S[ui]);
+        if (i < k) {
+          icks[i] = Ic[uk] * ksx[i];
+          ics[i] = Ic[uk] * S[ui];
+        }
+      }
       for (int i = 0; i < k; ++i) {
         const auto ui = static_cast<std::size_t>(i);
         for (int j = i; j < n; ++j) {
           const auto uj = static_cast<std::size_t>(j);
           double v;
           if (j >= k)
-            v = -ksx[ui].dot(F[uj]);
+            v = -ksx[i].dot(F[uj]);
           else
-            v = -ksx[ui].dot(Ic[uk] * S[uj]) - S[ui].dot(Ic[uk] * ksx[uj]);
+            v = -ksx[i].dot(ics[j]) - S[ui].dot(icks[j]);
           in.dM[uk](i, j) = v;
           in.dM[uk](j, i) = v;
         }
@@ -346,7 +353,15 @@ struct Peer {
     const Vec3 e = rb.transpose() * (pe - pb);
     const Mat3 rot = rb.transpose() * data.oMf[ee].rotation();
     pose_chart(task, e, rot, rb.transpose() * je, rb.transpose() * jw, hess, dw, in);
-    in.g = gravity(q);
+    // g(q)_i = S_i' Ic_i a0 with a0 = -gravity (the spatial acceleration RNEA starts from)
+    if (task.gravity) {
+      Vec6 a0;
+      a0 << -model.gravity.linear(), -model.gravity.angular();
+      for (int i = 0; i < n; ++i)
+        in.g[i] = S[static_cast<std::size_t>(i)].dot(Ic[static_cast<std::size_t>(i)] * a0);
+    } else {
+      in.g.setZero();
+    }
     return law_from_terms(task, in, qdot, f, fdot, sigma, false);
   }
 
