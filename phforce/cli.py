@@ -533,7 +533,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     w.set_defaults(func=cmd_workspace)
     b = sub.add_parser("bench", help="step-time benchmark and the Pinocchio C++ baseline")
-    b.add_argument("parts", nargs="*", help="step, pinocchio (default: both)")
+    b.add_argument(
+        "parts",
+        nargs="*",
+        help="step, pinocchio (default: both); only when named: verify, peer (the C++ peer of "
+        "ur5's phf_law)",
+    )
     b.add_argument("--json", default="phforce-out/bench/bench.json", help="JSON file to write")
     b.set_defaults(func=cmd_bench)
     v = sub.add_parser("verify", help="check the passivity proof on the compiled controller")

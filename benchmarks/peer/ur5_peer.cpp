@@ -3,10 +3,10 @@
 // computed in C++ without CasADi, in two variants, and timed against phf_law and phf_step of the
 // generated C in one process (benchmarks/bench_peer.py builds and runs it).
 //
-//   tuned     one forward kinematics + world-frame joint Jacobians, one crba, dM/dq and g(q) from the
-//             world-frame composite inertias and the motion subspaces (cross products), the tool
-//             Hessian by cross products, dT/dq_j applied to one vector in A's eigenbasis, and only
-//             the product C(x, pi) w (no C matrix);
+//   tuned     one forward kinematics + world-frame joint Jacobians, one crba, dM/dq and g(q)
+//             from the world-frame composite inertias and the motion subspaces (cross products),
+//             the tool Hessian by cross products, dT/dq_j applied to one vector in A's
+//             eigenbasis, and only the product C(x, pi) w (no C matrix); fixed-size Eigen (n = 6);
 //   textbook  a port of phforce/reference.py: computeJointJacobiansTimeVariation per joint for
 //             dJ/dq_j, computeRNEADerivatives per column for dM/dq_j, dT/dq_j by the Sylvester
 //             identity in A's eigenbasis, the full C_skew (eq 7) and C_sym (eq 8) matrices.
