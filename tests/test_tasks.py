@@ -189,7 +189,10 @@ def _cases(tmp: Path) -> dict[str, Path | str]:
                 constrained='constrained = ["rz", "x"]\nframe = "base"',
                 reference_rpy_deg="reference_rpy_deg = [180.0, 0.0, 90.0]",
                 s="s = [0.1, 0.0, 0.0, 0.0]",
-            ).replace("f = [10.0]", "f = [1.0, 2.0]"),
+            )
+            .replace("f = [10.0]", "f = [1.0, 2.0]")
+            # a constrained orientation needs the plant's rotational spring
+            .replace("[environment]", "[environment]\nrotational_stiffness = 20.0", 1),
             "pose_frame.toml",
         ),
         "spherical": write(
