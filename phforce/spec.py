@@ -939,6 +939,12 @@ def load_spec(spec: str | Path) -> RobotSpec:
     )
     gravity_comp = bool(raw["dynamics"].get("gravity_compensation", True))
     law, sweeps = _derive_options(raw.get("derive", {}), n, where)
+    if task.self_motion and law == "closed_form":  # the closed form's chart is the task's alone
+        if raw.get("derive", {}).get("law", "auto") == "closed_form":
+            raise SpecError(
+                "derive.law", "closed_form has no self-motion coordinates: use kernels", where
+            )
+        law = "kernels"
 
     g = raw["gains"]
     for key in ("kf", "ks", "kpi", "ksigma"):

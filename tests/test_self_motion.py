@@ -212,3 +212,30 @@ def test_self_motion_candidates_are_compared_on_the_same_workspace(tmp_path):
     assert out.read_text().count('"name"') == 8
     with pytest.raises(Exception, match="no \\[task\\] self_motion"):
         self_motion_candidates(load_spec("ur5"), samples=5)
+
+
+def test_a_two_joint_arm_with_a_self_motion_coordinate_takes_the_kernels_path(tmp_path):
+    """planar_elbow with one cartesian axis and its elbow angle as the second coordinate: the
+    closed form (n = 2) has no self-motion rows, so `auto` picks the kernels, and an explicit
+    closed_form is refused."""
+    from phforce.derive.general import derive_kernels
+
+    src = ROBOTS_DIR / "planar_elbow" / "planar_elbow.toml"
+    text = src.read_text().replace('urdf = "planar_elbow.urdf"',
+                                   f'urdf = "{src.parent / "planar_elbow.urdf"}"')  # fmt: skip
+    spec0 = load_spec(src)
+    task = re.search(r"(?ms)^\[task\].*?(?=^\[)", text).group(0)
+    joint = spec0.joints[1]
+    text = text.replace(task, f'[task]\ntype = "cartesian"\naxes = ["x"]\nconstrained = ["x"]\n'
+                              f'self_motion = ["joint:{joint}"]\n\n')  # fmt: skip
+    text = re.sub(r"(?m)^s(_deg)? = .*$", "s = [1.5]", text)
+    spec = load_spec(write(tmp_path, text))
+    assert spec.law == "kernels" and spec.task.names == ("x", f"joint:{joint}")
+    kd = derive_kernels(spec)
+    q = np.array(spec.q_seed)
+    x, J = (np.array(v) for v in cs.Function("f", [kd.q], [kd.x, kd.J])(q))
+    ref = Reference(spec).task(q)
+    assert np.allclose(x.ravel(), ref[0], atol=1e-12) and np.allclose(J, ref[1], atol=1e-12)
+    (tmp_path / "closed").mkdir()
+    with pytest.raises(SpecError, match="closed_form has no self-motion"):
+        load_spec(write(tmp_path / "closed", text + '\n[derive]\nlaw = "closed_form"\n'))
