@@ -5,7 +5,7 @@ warm-up, the checks section on ``--samples`` states: sampling, the batched NumPy
 reference, the compiled C per sample, the plant (ABA) and every residual of
 ``phforce.proofcheck.VERIFY_TOLERANCES`` (the CasADi second opinion is timed separately). Prints a
 table and writes one flat JSON object (``--json``; keys ``verify.<robot>.*``), the median of the
-runs. Goal (issue 4): 1e5 UR5 states in <= 10 s.
+runs. Goal: 1e5 UR5 states in <= 10 s.
 
     .venv/bin/python benchmarks/bench_verify.py --json phforce-out/bench/verify.json
 """

@@ -1,4 +1,4 @@
-"""Issue #5: estimator selection in the spec, the descriptor and phf_step; the nonlinear noisy
+"""Estimator selection in the spec, the descriptor and phf_step; the nonlinear noisy
 chain of the plant; the open-loop estimator comparison (Appendix C, Figs. 8-9)."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Issue #5: the robust law with each runtime estimator (phf_step, not the true fdot) on the
+"""The robust law with each runtime estimator (phf_step, not the true fdot) on the
 nonlinear chain with 0.05 N force noise and the spec's 4 N calibration error reaches <= 1 % of f*
 (mean over the last second); eq 47 without regularisation does not."""
 

@@ -28,8 +28,9 @@ size_t phf_work_size(const phf_model *model) {
 /*
  * 1 if every v[i] is finite. x - x is exactly 0 for a finite x and NaN for an infinity or a NaN
  * (IEEE 754; no -ffinite-math-only, which would fold isfinite() away as well), so the sums below
- * are 0 exactly when all are finite. Four partial sums keep the additions independent. UR5's
- * phf_step checks q, qdot, f and J this way in 342 instructions instead of 536 (callgrind).
+ * are 0 exactly when all are finite. Four partial sums keep the additions independent. On
+ * UR5's phf_step the check of q, qdot, f and J costs 342 instructions this way and 536 as a loop
+ * of isfinite() (callgrind).
  */
 static int all_finite(const double *v, int len) {
     double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
