@@ -150,8 +150,8 @@ def simulate_laws(
 def target_configuration(spec: RobotSpec | str | Path) -> np.ndarray:
     """The joint configuration at the spec's target x* = [r0 + f*/k; s*]: zero force and
     free-coordinate errors (where :func:`simulate` and :func:`closed_loop` start)."""
-    from phforce.demo import target_configuration as _target
     from phforce.reference import Reference
+    from phforce.reference import target_configuration as _target
 
     s = load_spec(spec)
     return _target(s, Reference(s))

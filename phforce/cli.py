@@ -251,7 +251,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 def cmd_simulate(args: argparse.Namespace) -> int:
     """One closed-loop MuJoCo run; plot and JSON on request. Exit 1 when phf_step faulted."""
     require_all(("mujoco", "matplotlib") if args.plot else ("mujoco",), "phforce simulate")
-    from phforce.demo import run_metrics
+    from phforce.metrics import run_metrics
     from phforce.simulate import fault_summary, plot_run, run, write_json
     from phforce.spec import SIMULATION_STEPS_MAX
 

@@ -247,8 +247,8 @@ def run_scenario(
     """Simulate one scenario (a top-level function, so that process and cluster workers can
     import it). ``spec_path`` is a spec file or a shipped robot's name."""
     from phforce.binding import CController
-    from phforce.demo import angle_error_deg, force_error
     from phforce.discrete import initial_state
+    from phforce.metrics import angle_error_deg, force_error
     from phforce.reference import Reference
     from phforce.spec import load_spec
 

@@ -338,9 +338,11 @@ def closed_loop(
     duration_s: float = 10.0,
 ) -> ClosedLoopResult:
     """Robust law (eqs 27-34) with ``cfg`` in phf_step, the spec's calibration error d, no push,
-    on the scenario's chain and noise; starts at the linear-chain target (demo.target_configuration:
-    f about 0.6 N above f* on the stiffer chain, plus the offset d)."""
-    from phforce.demo import angle_error_deg, target_configuration
+    on the scenario's chain and noise; starts at the linear-chain target
+    (:func:`phforce.reference.target_configuration`: f about 0.6 N above f* on the stiffer chain,
+    plus the offset d)."""
+    from phforce.metrics import angle_error_deg
+    from phforce.reference import target_configuration
 
     sc = sc or Scenario()
     env = sc.environment(spec)

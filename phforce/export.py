@@ -129,8 +129,7 @@ def plant_xml(spec: RobotSpec, q0: np.ndarray | None = None) -> str:
             "spring: simulate it in Python (phforce demo / phforce verify) instead"
         )
     if q0 is None:
-        from phforce.demo import target_configuration
-        from phforce.reference import Reference
+        from phforce.reference import Reference, target_configuration
 
         q0 = target_configuration(spec, Reference(spec))
     q0 = np.asarray(q0, dtype=float).reshape(-1)

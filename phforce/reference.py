@@ -496,3 +496,17 @@ class Reference:
                 return q
             q = q + np.linalg.solve(J, err)
         raise PhforceError(f"no configuration reaches x = {x} from the seed {seed}")
+
+
+def target_configuration(spec: RobotSpec, ref: Reference) -> np.ndarray:
+    """q at the target x* = [r0 + f*/k; s*] (r0 and k each constrained coordinate's rest value
+    and stiffness: L0 and k, or theta0 and k_r): zero initial force and angle errors (section V).
+    """
+    env = spec.environment
+    if env is None:
+        raise PhforceError(f"spec {spec.name} has no [environment]; the demo needs one")
+    constrained = spec.task.constrained
+    r_star = np.array(env.rest_vector(constrained)) + np.array(spec.f_star) / np.array(
+        env.stiffness_vector(constrained)
+    )
+    return ref.inverse_task(np.concatenate([r_star, spec.s_star]), np.array(spec.q_seed))

@@ -24,18 +24,12 @@ import numpy as np
 from phforce import estimator_kinds
 from phforce.binding import CController, status_name
 from phforce.console import Console
-from phforce.demo import (
-    angle_error_deg,
-    force_error,
-    progress_bar,
-    run_metrics,
-    target_configuration,
-)
 from phforce.errors import PhforceError
 from phforce.estimators import EstimatorConfig, config_of, make_estimator
+from phforce.metrics import angle_error_deg, force_error, progress_bar, run_metrics
 from phforce.pipeline import Log, cached_build
 from phforce.plant import Plant, SimResult, simulate
-from phforce.reference import Reference
+from phforce.reference import Reference, target_configuration
 from phforce.schema import versioned
 from phforce.spec import RobotSpec
 

@@ -207,9 +207,9 @@ def closed_loop_error(spec: RobotSpec, lib: Path) -> float:
     """Mean |f - f*| over the last second of the spec's scenario (robust law, ``lib`` with the
     spec's gains, the push on), N."""
     from phforce.binding import CController
-    from phforce.demo import run_metrics, target_configuration
+    from phforce.metrics import run_metrics
     from phforce.plant import Plant, simulate
-    from phforce.reference import Reference
+    from phforce.reference import Reference, target_configuration
 
     assert spec.simulation is not None  # the scenario is the spec's [simulation]
     ctrl = CController(lib, spec.name, "robust")

@@ -105,7 +105,7 @@ def test_specs_are_valid_and_square(arm):
 def test_target_pose_is_inside_the_workspace(arm):
     """x* = [L0 + f*/k; s*] has a configuration near q_seed inside [q_min, q_max]."""
     spec, ref = arm
-    from phforce.demo import target_configuration
+    from phforce.reference import target_configuration
     from phforce.workspace import in_workspace
 
     q = target_configuration(spec, ref)

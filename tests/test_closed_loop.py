@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from phforce.demo import run_metrics, simulate_law, target_configuration
+from phforce.metrics import run_metrics, simulate_law
+from phforce.reference import target_configuration
 
 
 @pytest.fixture(scope="module")

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from phforce.codegen.build import compile_shared
-from phforce.demo import run_metrics, simulate_law, target_configuration
+from phforce.metrics import run_metrics, simulate_law
 from phforce.paths import generated_dir
-from phforce.reference import Reference
+from phforce.reference import Reference, target_configuration
 from phforce.spec import load_spec
 
 

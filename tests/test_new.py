@@ -15,9 +15,9 @@ from pathlib import Path
 import pytest
 from rich.console import Console
 
-from phforce.demo import run_metrics
 from phforce.envelope import default_scenarios
 from phforce.errors import PhforceError
+from phforce.metrics import run_metrics
 from phforce.pipeline import build_robot
 from phforce.simulate import run
 from phforce.spec import load_spec

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from phforce.binding import CController
-from phforce.demo import target_configuration
 from phforce.errors import SpecError
 from phforce.plant import Plant, simulate
+from phforce.reference import target_configuration
 from phforce.spec import load_spec
 from tests.test_spec import write_variant
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from phforce.demo import run_metrics
+from phforce.metrics import run_metrics
 from phforce.simulate import run
 from phforce.spec import load_spec
 

@@ -9,10 +9,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from phforce.demo import force_error, simulate_law, target_configuration
 from phforce.errors import PhforceError
+from phforce.metrics import force_error, simulate_law
 from phforce.pipeline import build_robot
-from phforce.reference import Reference
+from phforce.reference import Reference, target_configuration
 
 
 @pytest.fixture(scope="module")

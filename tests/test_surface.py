@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 
 from phforce.codegen.build import compile_shared
-from phforce.demo import run_metrics, simulate_law, target_configuration
 from phforce.errors import PhforceError, SpecError
 from phforce.export import plant_xml
+from phforce.metrics import run_metrics, simulate_law
 from phforce.paths import generated_dir
 from phforce.plant import Plant, so3_left_jacobian
-from phforce.reference import Reference
+from phforce.reference import Reference, target_configuration
 from phforce.spec import load_spec
 
 ROBOT = "ur5_surface"

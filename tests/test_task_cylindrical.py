@@ -15,9 +15,9 @@ from rich.console import Console
 from test_tasks import _k0, _kda, arm3_spec_text, arm3_urdf, write
 
 from phforce import proofcheck as pc
-from phforce.demo import run_metrics
 from phforce.derive.general import derive_kernels
 from phforce.errors import PhforceError, SpecError
+from phforce.metrics import run_metrics
 from phforce.plant import Plant, environment_kind
 from phforce.reference import Reference
 from phforce.reference_batch import reference_batch

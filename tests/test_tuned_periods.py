@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 from rich.console import Console
 
-from phforce.demo import run_metrics
 from phforce.discrete import decreasing, simulate_storage
+from phforce.metrics import run_metrics
 from phforce.pipeline import cached_build
 from phforce.simulate import run
 from phforce.spec import load_spec

@@ -17,10 +17,9 @@ import pytest
 
 from phforce.binding import CController
 from phforce.codegen.build import compile_shared
-from phforce.demo import target_configuration
 from phforce.paths import generated_dir
 from phforce.plant import Plant, simulate
-from phforce.reference import Reference
+from phforce.reference import Reference, target_configuration
 from phforce.spec import load_spec
 
 DURATION_S = 1.0

@@ -192,9 +192,9 @@ def run_with_tool(lib: Path, compensate: bool, duration_s: float = 4.0) -> np.nd
     (with the shipped kf = 25 and the 80 Hz secant even 10 g diverges into the torque bound):
     kf = 0, ksigma = 100 and fdot = k rdot (Broyden with S fixed at the spring's k, gamma
     1e-6), measured to converge within 1 % in under 3 s."""
-    from phforce.demo import target_configuration
     from phforce.estimators import EstimatorConfig
     from phforce.plant import simulate
+    from phforce.reference import target_configuration
 
     spec = load_spec("ur5")
     env = spec.environment
