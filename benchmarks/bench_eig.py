@@ -21,7 +21,7 @@ import numpy as np
 
 import phforce
 from phforce.codegen.build import STRICT_FLAGS, compiler, runtime_sources
-from phforce.paths import generated_dir, runtime_dir
+from phforce.core.paths import generated_dir, runtime_dir
 
 HERE = Path(__file__).resolve().parent
 

@@ -1,8 +1,8 @@
 """A peer of phf_law in C++ (Pinocchio + Eigen), for `phforce bench peer` (optional part).
 
 ``benchmarks/peer/ur5_peer.cpp`` computes the same function as the generated ``phf_law`` of ur5
-(the robust law, eqs 27-34 with C at pi, plus g(q); the pose task of phforce/reference.py) in two
-variants, "tuned" (one kinematics pass and one crba, dM/dq from the world-frame composite
+(the robust law, eqs 27-34 with C at pi, plus g(q); the pose task of phforce/reference/model.py) in
+two variants, "tuned" (one kinematics pass and one crba, dM/dq from the world-frame composite
 inertias, the tool Hessian by cross products, only the product C(x, pi) w) and "textbook"
 (computeJointJacobiansTimeVariation per joint, computeRNEADerivatives per column, the full C
 matrices), linked in ONE executable with the generated ur5 C and the runtime. That executable
@@ -99,7 +99,7 @@ def build(build_dir: Path, rebuild: bool = False) -> tuple[Path, float, list[str
     import pinocchio
 
     from phforce.codegen.build import compiler, runtime_sources
-    from phforce.paths import runtime_dir
+    from phforce.core.paths import runtime_dir
 
     bp = _bench_module("bench_pinocchio")
     try:
@@ -166,7 +166,7 @@ def harness_args(tmp: Path, count: int = 1000) -> list[str]:
     states files of ``count`` states each (written in ``tmp``, as bench_step.py writes them)."""
     import pinocchio as pin
 
-    from phforce.spec import load_spec
+    from phforce.core.spec import load_spec
 
     spec = load_spec(ROBOT)
     if spec.task.kind != "pose" or spec.task.self_motion:

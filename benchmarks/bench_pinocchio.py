@@ -34,7 +34,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from phforce.schema import dump
+from phforce.core.schema import dump
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
@@ -155,8 +155,8 @@ def build(build_dir: Path, rebuild: bool = False) -> tuple[Path, float, list[str
 def robot_setup(robot: str) -> tuple[Path, list[float], list[float], list[str]]:
     """Model URDF (locked joints fixed: the joints phforce's controller moves), workspace bounds
     and joint names of a shipped robot, from its spec."""
-    from phforce.errors import PhforceError
-    from phforce.spec import load_spec
+    from phforce.core.errors import PhforceError
+    from phforce.core.spec import load_spec
 
     try:
         spec = load_spec(robot)

@@ -35,7 +35,7 @@ def exportable_robots() -> list[str]:
     """Shipped robots with generated C whose plant the example can load (m = 1: the elastic
     chain or an axis spring)."""
     from phforce import tasks
-    from phforce.spec import load_spec, shipped_robots
+    from phforce.core.spec import load_spec, shipped_robots
 
     out = []
     for name in shipped_robots():

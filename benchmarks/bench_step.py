@@ -72,10 +72,10 @@ if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
 
 from phforce.codegen.build import STRICT_FLAGS, compiler, runtime_sources  # noqa: E402
-from phforce.paths import runtime_dir  # noqa: E402
-from phforce.pipeline import build_robot  # noqa: E402
-from phforce.schema import dump  # noqa: E402
-from phforce.spec import RobotSpec, load_spec  # noqa: E402
+from phforce.core.paths import runtime_dir  # noqa: E402
+from phforce.core.schema import dump  # noqa: E402
+from phforce.core.spec import RobotSpec, load_spec  # noqa: E402
+from phforce.toolchain.pipeline import build_robot  # noqa: E402
 
 sys.path.insert(0, str(HERE))
 import flops  # noqa: E402
@@ -286,7 +286,7 @@ def bench_robot(
     if with_flops:
         doc.update(flop_figures(name, exe, traj, tmp, doc))
     if kernels:
-        from phforce.kernels import check_jacobi_convergence
+        from phforce.binding.kernels import check_jacobi_convergence
 
         for key in ("k0", "kda"):
             doc[f"{name}.{key}_ns_median"] = t[key]["median_ns"]

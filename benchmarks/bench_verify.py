@@ -3,9 +3,9 @@
 For each robot: compile its checked-in generated/ C, then time, over ``--runs`` runs after one
 warm-up, the checks section on ``--samples`` states: sampling, the batched NumPy/Pinocchio
 reference, the compiled C per sample, the plant (ABA) and every residual of
-``phforce.proofcheck.VERIFY_TOLERANCES`` (the CasADi second opinion is timed separately). Prints a
-table and writes one flat JSON object (``--json``; keys ``verify.<robot>.*``), the median of the
-runs. Goal: 1e5 UR5 states in <= 10 s.
+``phforce.check.proofcheck.VERIFY_TOLERANCES`` (the CasADi second opinion is timed separately).
+Prints a table and writes one flat JSON object (``--json``; keys ``verify.<robot>.*``), the median
+of the runs. Goal: 1e5 UR5 states in <= 10 s.
 
     .venv/bin/python benchmarks/bench_verify.py --json phforce-out/bench/verify.json
 """
@@ -21,7 +21,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from phforce.schema import dump
+from phforce.core.schema import dump
 
 GOAL = {"robot": "ur5", "states": 100_000, "seconds": 10.0}
 
@@ -29,8 +29,8 @@ GOAL = {"robot": "ur5", "states": 100_000, "seconds": 10.0}
 def bench_robot(robot: str, samples: int, runs: int, workers: int, tmp: Path) -> dict[str, object]:
     """Time the checks of one robot; raises when the robot cannot be verified."""
     import phforce
-    from phforce import proofcheck as pc
-    from phforce.reference import Reference
+    from phforce.check import proofcheck as pc
+    from phforce.reference.model import Reference
 
     spec = phforce.load_spec(robot)
     ctrl = phforce.Controller.shipped(robot, out_dir=tmp)  # the checked-in C, compiled

@@ -21,7 +21,7 @@ import tempfile
 import numpy as np
 
 import phforce
-from phforce.errors import PhforceError
+from phforce.core.errors import PhforceError
 
 
 def main(argv: list[str] | None = None) -> int:

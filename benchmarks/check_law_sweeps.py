@@ -1,7 +1,7 @@
 """How many Jacobi sweeps the kernels law needs wherever phf_step accepts a pose (a script).
 
-`phforce.kernels.check_jacobi_convergence` samples the spec's declared workspace. phf_step runs
-the law at any pose whose cond_2(J) is within the spec's cond_J_max, so this samples the whole
+`phforce.binding.kernels.check_jacobi_convergence` samples the spec's declared workspace. phf_step
+runs the law at any pose whose cond_2(J) is within the spec's cond_J_max, so this samples the whole
 +-pi joint box, keeps the poses with cond(J) <= cond_J_max, and prints the worst relative
 off-diagonal residual of the law's eigensolver (runtime/src/law_general.c) after each sweep
 count: the shipped count must stay below the tolerance (else the law refuses the pose).
@@ -18,8 +18,8 @@ import casadi as cs
 import numpy as np
 
 import phforce
+from phforce.binding.kernels import KernelsHandle
 from phforce.derive.general import derive_kernels
-from phforce.kernels import KernelsHandle
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -47,7 +47,7 @@ from phforce.codegen.build import (  # noqa: E402
     VISIBILITY_FLAGS,
     compiler,
 )
-from phforce.spec import load_spec  # noqa: E402
+from phforce.core.spec import load_spec  # noqa: E402
 
 
 def base_runtime(rev: str, dest: Path) -> Path:

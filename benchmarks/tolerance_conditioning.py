@@ -2,8 +2,8 @@
 
 For each shipped robot (default: all) it compiles the checked-in generated/ C into a temporary
 folder, evaluates ``phforce verify``'s checks on ``--samples`` states (seed ``--seed``) and
-prints, per residual check of ``phforce.proofcheck.SCALED_TOLERANCES``: the worst residual, the
-worst ratio residual / (cond(A) eps) and cond(A) at that state, the worst ratio to cond(J) eps,
+prints, per residual check of ``phforce.check.proofcheck.SCALED_TOLERANCES``: the worst residual,
+the worst ratio residual / (cond(A) eps) and cond(A) at that state, the worst ratio to cond(J) eps,
 and the margin against the per-state tolerance max(floor, c cond(A) eps); and the ranges of
 cond(A) and cond(J) over the states. ``c`` of a rule is sized from these ratios.
 
@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 
 import phforce
-from phforce import proofcheck as pc
-from phforce.reference import Reference
-from phforce.spec import shipped_robots
+from phforce.check import proofcheck as pc
+from phforce.core.spec import shipped_robots
+from phforce.reference.model import Reference
 
 
 def report(robot: str, samples: int, seed: int, tmp: Path) -> None:

@@ -6,7 +6,8 @@ planar_elbow through the general path) it builds the controller in a temporary f
 * ``c_vs_numpy``: the worst relative difference of the compiled laws (robust tau and sigma_dot,
   standard tau) and terms (x, J, M, T, pi, C_skew, C_sym) against the NumPy/Pinocchio reference
   over ``--states`` states in the spec's workspace (default 2000);
-* the proof checks of phforce.proofcheck.run_checks (skew, TT = A, xdot = T pi, KE, closed-loop
+* the proof checks of phforce.check.proofcheck.run_checks (skew, TT = A, xdot = T pi, KE,
+closed-loop
   residual, max eig sym(Q), C vs NumPy) over ``--proof-states`` states (default 10000);
 * the eigensolver's off-line convergence over ``--states`` workspace samples.
 
@@ -25,10 +26,10 @@ import time
 from pathlib import Path
 
 import phforce
-from phforce.kernels import check_jacobi_convergence
-from phforce.proofcheck import compare_laws_and_terms, run_checks
-from phforce.reference import Reference
-from phforce.spec import ROBOTS_DIR, RobotSpec
+from phforce.binding.kernels import check_jacobi_convergence
+from phforce.check.proofcheck import compare_laws_and_terms, run_checks
+from phforce.core.spec import ROBOTS_DIR, RobotSpec
+from phforce.reference.model import Reference
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
@@ -45,7 +46,7 @@ def planar_kernels_spec(tmp: Path) -> Path:
 
 
 def c_vs_numpy(spec: RobotSpec, lib: Path, states: int, seed: int = 0) -> dict[str, float]:
-    """The compiled C against the reference (phforce.proofcheck.compare_laws_and_terms)."""
+    """The compiled C against the reference (phforce.check.proofcheck.compare_laws_and_terms)."""
     return compare_laws_and_terms(spec, lib, states, seed)
 
 

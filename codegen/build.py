@@ -14,8 +14,8 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from phforce.codegen.manifest import check_generated
-from phforce.errors import BuildError
-from phforce.paths import runtime_dir
+from phforce.core.errors import BuildError
+from phforce.core.paths import runtime_dir
 
 #: Flags every phforce C file must compile cleanly with.
 STRICT_FLAGS = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror")

@@ -6,7 +6,7 @@ six small wrappers with CasADi's signature around the runtime's general-n laws
 (``phf_kernels_law`` and friends), so that the ``phf_model`` descriptor -- and therefore the
 controller, phf_step, phf_law, phf_terms and the ctypes binding -- are the same for both paths.
 The descriptors are written with designated initialisers only, their field names from
-phforce/records.py (independent of the field order).
+phforce/core/records.py (independent of the field order).
 """
 
 from __future__ import annotations
@@ -16,11 +16,11 @@ from pathlib import Path
 import casadi as cs
 
 from phforce.codegen import emit as base
+from phforce.core.records import c_initializer
+from phforce.core.spec import RobotSpec
 from phforce.derive.general import KernelDerivation
 from phforce.derive.law import PARAM_NAMES, Derivation
 from phforce.derive.wrench import tool_function
-from phforce.records import c_initializer
-from phforce.spec import RobotSpec
 
 #: PHF_KERNELS_WORK of runtime/include/phforce_kernels.h (doubles of runtime scratch).
 KERNELS_WORK = 2048

@@ -5,7 +5,7 @@ and ``spec.json``) under the manifest's ``sha256`` key. :func:`check_generated` 
 reader of a generated folder runs first (the build, the build cache, ``phforce verify``): each
 listed file must be there with that content, each C file's stamp must name the manifest's spec
 digest and, when a spec is given, that digest must be the spec's. A folder that fails is
-refused with one line naming the file (:class:`~phforce.errors.IntegrityError`).
+refused with one line naming the file (:class:`~phforce.core.errors.IntegrityError`).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import json
 import re
 from pathlib import Path
 
-from phforce.errors import IntegrityError
+from phforce.core.errors import IntegrityError
 
 #: The manifest's file name in a generated folder.
 MANIFEST_NAME = "manifest.json"

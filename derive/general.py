@@ -23,9 +23,9 @@ from typing import TYPE_CHECKING
 
 import casadi as cs
 
+from phforce.core.spec import RobotSpec
 from phforce.derive.model import RigidBodyModel, build_rigid_body_model
 from phforce.derive.task import task_coordinates, task_jacobian
-from phforce.spec import RobotSpec
 
 if TYPE_CHECKING:
     from phforce.derive.law import Derivation
@@ -145,7 +145,7 @@ def check_task_jacobian(
     """
     import numpy as np
 
-    from phforce.errors import ModelMismatchError
+    from phforce.core.errors import ModelMismatchError
 
     f = cs.Function("jac_check", [q], [J, cs.jacobian(x, q)])
     rng = np.random.default_rng(seed)
@@ -194,7 +194,7 @@ def derive_any(
     """The derivation ``spec``'s ``[derive] law`` asks for: closed form (n = 2) or kernels."""
     if spec.law == "kernels":
         if kwargs.get("variant", "exact") != "exact":
-            from phforce.errors import PhforceError
+            from phforce.core.errors import PhforceError
 
             raise PhforceError("law variants exist only for the closed-form path (n = 2)")
         return derive_kernels(spec, rb)

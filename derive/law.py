@@ -13,10 +13,10 @@ from dataclasses import dataclass
 
 import casadi as cs
 
+from phforce.core.errors import PhforceError
+from phforce.core.spec import RobotSpec
 from phforce.derive.model import RigidBodyModel, build_rigid_body_model
 from phforce.derive.task import task_coordinates
-from phforce.errors import PhforceError
-from phforce.spec import RobotSpec
 
 #: Names of the entries of the runtime parameter vector, in order (then f*, then s*).
 PARAM_NAMES = ("kf", "ks", "kpi", "ksigma")

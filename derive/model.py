@@ -16,9 +16,9 @@ from typing import Any
 import casadi as cs
 import numpy as np
 
+from phforce.core.errors import ModelMismatchError, SpecError
+from phforce.core.spec import RobotSpec
 from phforce.derive.inertia import WorldDynamics, joint_axis, world_dynamics
-from phforce.errors import ModelMismatchError, SpecError
-from phforce.spec import RobotSpec
 
 
 @dataclass

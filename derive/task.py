@@ -3,7 +3,7 @@
 The natural coordinates of each task type (its chart in phforce/tasks/<kind>.py, which builds
 them with the helpers here: the rotation vector, the SO(3) left Jacobian) are computed, then
 reordered by ``task.order`` so that the m constrained coordinates r come first; a redundant arm's
-self-motion coordinates (phforce/self_motion.py) follow them.
+self-motion coordinates (phforce/core/self_motion.py) follow them.
 """
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ from __future__ import annotations
 import casadi as cs
 
 from phforce import tasks
-from phforce.self_motion import SelfMotion
-from phforce.spec import TaskSpec
+from phforce.core.self_motion import SelfMotion
+from phforce.core.spec import TaskSpec
 
 #: A self-motion coordinate's inputs: the joint vector q and, for each link it reads, the link
 #: origin (3) and its linear velocity Jacobian (3 x n) in the task frame (derive/model.py).
@@ -89,7 +89,7 @@ def natural_jacobian(
 
 
 def swivel_angle(sm: SelfMotion, shoulder: cs.SX, elbow: cs.SX, wrist: cs.SX) -> cs.SX:
-    """The elbow's swivel angle about the shoulder-wrist line (phforce/self_motion.py):
+    """The elbow's swivel angle about the shoulder-wrist line (phforce/core/self_motion.py):
     psi = atan2(|w| w . (a x d), |w|^2 a . d - (a . w)(d . w)), w = W - S, d = E - S."""
     a = cs.DM(sm.reference)
     w, d = wrist - shoulder, elbow - shoulder

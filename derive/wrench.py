@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import casadi as cs
 
+from phforce.core.spec import RobotSpec
 from phforce.derive.model import RigidBodyModel
-from phforce.spec import RobotSpec
 
 
 def tool_function(spec: RobotSpec, rb: RigidBodyModel) -> cs.Function:

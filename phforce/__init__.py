@@ -15,9 +15,11 @@ The Python API (each name is imported on first use, so ``import phforce`` stays 
 * :func:`get_include`, :func:`runtime_sources` -- the C runtime's headers and sources;
 * ``__version__`` -- the installed distribution's version.
 
-``phforce.simulate`` and ``phforce.verify`` are also the modules of those names: calling the module
-calls the function (``phforce.simulate(spec)``), and its other contents stay reachable
-(``phforce.verify.VerifyOptions``).
+The modules behind them are laid out by stage (each subpackage's docstring says what it holds):
+``core`` (spec, schema, errors, paths), ``tasks`` (the task kinds), ``reference`` (the NumPy
+reference), ``toolchain`` (derive, emit, compile, package), ``binding`` (ctypes), ``sim`` (the
+MuJoCo plant), ``check`` (proof checks, verify) and ``apps`` (demo, CLI, studies); ``derive`` and
+``codegen`` are the symbolic and code-generation stages.
 """
 
 from __future__ import annotations
@@ -33,14 +35,13 @@ _API = {
     "simulate_laws": ("phforce.api", "simulate_laws"),
     "target_configuration": ("phforce.api", "target_configuration"),
     "closed_loop": ("phforce.api", "closed_loop"),
-    "VerifyOptions": ("phforce.verify", "VerifyOptions"),
-    "get_include": ("phforce.paths", "get_include"),
-    "runtime_sources": ("phforce.paths", "runtime_sources"),
+    "simulate": ("phforce.api", "simulate"),
+    "verify": ("phforce.api", "verify"),
+    "VerifyOptions": ("phforce.check.verify", "VerifyOptions"),
+    "get_include": ("phforce.core.paths", "get_include"),
+    "runtime_sources": ("phforce.core.paths", "runtime_sources"),
 }
-#: the API functions that share their name with a module (the module is returned, callable)
-_CALLABLE_MODULES = ("simulate", "verify")
-
-__all__ = [*_API, *_CALLABLE_MODULES, "__version__"]
+__all__ = [*_API, "__version__"]
 
 
 def _version() -> str:
@@ -59,8 +60,6 @@ def __getattr__(name: str) -> Any:
     elif name in _API:
         module, attr = _API[name]
         value = getattr(importlib.import_module(module), attr)
-    elif name in _CALLABLE_MODULES:
-        value = importlib.import_module(f"phforce.{name}")
     else:
         raise AttributeError(f"module 'phforce' has no attribute {name!r}")
     globals()[name] = value

@@ -2,7 +2,7 @@
 
 import sys
 
-from phforce.cli import main
+from phforce.apps.cli import main
 
 if __name__ == "__main__":
     sys.exit(main())

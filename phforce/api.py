@@ -5,7 +5,7 @@ imports this module only when one of them is first used. Output folders default 
 matching command (``phforce-out/<robot>`` and so on, relative to the working directory); pass
 ``out_dir`` to put a build elsewhere. Builds are cached: a build in ``out_dir`` whose spec,
 generated C, runtime, generator and compiler are unchanged is reused
-(:func:`phforce.pipeline.cached_build`).
+(:func:`phforce.toolchain.pipeline.cached_build`).
 """
 
 from __future__ import annotations
@@ -14,30 +14,30 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from phforce.binding import CController
-from phforce.errors import PhforceError
+from phforce.binding.controller import CController
+from phforce.core.errors import PhforceError
 
 if TYPE_CHECKING:
     import numpy as np
 
-    from phforce.console import Console
-    from phforce.pipeline import BuildResult
-    from phforce.plant import SimResult
-    from phforce.spec import RobotSpec
-    from phforce.verify import VerifyOptions
+    from phforce.check.verify import VerifyOptions
+    from phforce.core.console import Console
+    from phforce.core.spec import RobotSpec
+    from phforce.sim.plant import SimResult
+    from phforce.toolchain.pipeline import BuildResult
 
 
 def load_spec(spec: RobotSpec | str | Path) -> RobotSpec:
-    """The validated spec: a :class:`~phforce.spec.RobotSpec` as given, a TOML file's path, or the
-    name of a shipped robot (``"planar_elbow"``, ``"ur5"``, ``"jaco2"``)."""
-    from phforce.spec import RobotSpec
-    from phforce.spec import load_spec as _load
+    """The validated spec: a :class:`~phforce.core.spec.RobotSpec` as given, a TOML file's path, or
+    the name of a shipped robot (``"planar_elbow"``, ``"ur5"``, ``"jaco2"``)."""
+    from phforce.core.spec import RobotSpec
+    from phforce.core.spec import load_spec as _load
 
     return spec if isinstance(spec, RobotSpec) else _load(spec)
 
 
 def _quiet_console() -> Console:
-    from phforce.console import Console
+    from phforce.core.console import Console
 
     return Console(quiet=True)
 
@@ -50,7 +50,7 @@ def build(
     """Derive, emit and compile the controller of ``spec`` into ``out_dir`` (default
     ``phforce-out/<robot>``): ``out_dir/generated/<robot>`` and ``out_dir/lib<robot>.so``, or the
     build already there when it is current. ``log`` receives the pipeline's progress lines."""
-    from phforce.pipeline import cached_build
+    from phforce.toolchain.pipeline import cached_build
 
     s = load_spec(spec)
     out = Path(out_dir) if out_dir is not None else Path("phforce-out") / s.name
@@ -59,7 +59,7 @@ def build(
 
 class Controller(CController):
     """A compiled controller (the ctypes binding of phforce.h): ``law``, ``step``, ``terms``,
-    ``energy`` and the rest of :class:`~phforce.binding.CController`.
+    ``energy`` and the rest of :class:`~phforce.binding.controller.CController`.
 
     ``Controller(library, robot, mode)`` opens a library already compiled; :meth:`shipped` and
     :meth:`from_spec` compile one first. ``mode`` is ``"robust"`` (eqs 27-34) or ``"standard"``
@@ -76,9 +76,9 @@ class Controller(CController):
         ``out_dir`` (default ``phforce-out/shipped/<robot>``; reused while current). The
         generated C must match its manifest and the robot's spec (IntegrityError otherwise)."""
         from phforce.codegen.manifest import check_generated
-        from phforce.paths import generated_dir
-        from phforce.pipeline import cached_compile
-        from phforce.spec import shipped_robots
+        from phforce.core.paths import generated_dir
+        from phforce.core.spec import shipped_robots
+        from phforce.toolchain.pipeline import cached_compile
 
         if robot not in shipped_robots():
             raise PhforceError(
@@ -122,7 +122,7 @@ def simulate(
     ``duration_s`` (default the spec's), from :func:`target_configuration`, with the spec's
     calibration error and push. Returns the servo-rate samples (t, q, qdot, f, x, tau).
     ``console`` shows a progress bar. Needs ``phforce[sim]``."""
-    from phforce.simulate import run
+    from phforce.sim.simulate import run
 
     s = load_spec(spec)
     out = Path(out_dir) if out_dir is not None else Path("phforce-out") / "simulate" / s.name
@@ -150,8 +150,8 @@ def simulate_laws(
 def target_configuration(spec: RobotSpec | str | Path) -> np.ndarray:
     """The joint configuration at the spec's target x* = [r0 + f*/k; s*]: zero force and
     free-coordinate errors (where :func:`simulate` and :func:`closed_loop` start)."""
-    from phforce.reference import Reference
-    from phforce.reference import target_configuration as _target
+    from phforce.reference.model import Reference
+    from phforce.reference.model import target_configuration as _target
 
     s = load_spec(spec)
     return _target(s, Reference(s))
@@ -167,10 +167,10 @@ def closed_loop(
     """The spec's MuJoCo plant driven by your own ``law(t, q, qdot, f) -> tau``, called once per
     servo period (the spec's ``period_s``) and held in between, for ``duration_s`` (default the
     spec's) from ``q0`` (default :func:`target_configuration`). ``plant_options`` go to
-    :class:`~phforce.plant.Plant` (``force_noise_std``, ``seed``, ``force_offset``, ``push``,
+    :class:`~phforce.sim.plant.Plant` (``force_noise_std``, ``seed``, ``force_offset``, ``push``,
     ``stiffness_poly``, ...). Needs ``phforce[sim]``."""
-    from phforce.plant import Plant
-    from phforce.plant import simulate as _simulate
+    from phforce.sim.plant import Plant
+    from phforce.sim.plant import simulate as _simulate
 
     s = load_spec(spec)
     if s.simulation is None:
@@ -188,12 +188,12 @@ def verify(
 ) -> dict:
     """Check the passivity proof on the compiled controller of ``spec`` (as ``phforce verify``);
     returns the JSON document (``doc["passed"]``, ``doc["checks"]``, ...). ``options`` (a
-    :class:`~phforce.verify.VerifyOptions`) or its fields as keywords (``samples=1000``,
+    :class:`~phforce.check.verify.VerifyOptions`) or its fields as keywords (``samples=1000``,
     ``skip=frozenset({"envelope"})``) say what runs; ``console`` shows the tables."""
     from dataclasses import replace
 
-    from phforce.verify import VerifyOptions, run_verify
-    from phforce.verify_report import print_summary
+    from phforce.check.report import print_summary
+    from phforce.check.verify import VerifyOptions, run_verify
 
     opts = replace(options or VerifyOptions(), **option_fields)
     doc = run_verify(load_spec(spec), opts, console or _quiet_console())

@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 
 from phforce.codegen.build import compile_shared
-from phforce.paths import generated_dir
-from phforce.reference import Reference
-from phforce.spec import ROBOTS_DIR, RobotSpec, load_spec
+from phforce.core.paths import generated_dir
+from phforce.core.spec import ROBOTS_DIR, RobotSpec, load_spec
+from phforce.reference.model import Reference
 
 
 def copy_spec(

@@ -7,12 +7,12 @@ from pathlib import Path
 
 import numpy as np
 
-from phforce.binding import CController
+from phforce.binding.controller import CController
 from phforce.codegen.build import compile_sanitized_executable, compile_shared
 from phforce.codegen.emit import emit_robot
+from phforce.core.paths import runtime_dir
 from phforce.derive.law import derive
 from phforce.derive.model import build_rigid_body_model
-from phforce.paths import runtime_dir
 
 
 class RateLimited(CController):

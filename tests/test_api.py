@@ -1,5 +1,5 @@
 """The Python API of phforce/__init__.py: the example of docs/python-api.md runs as written, the
-names are imported lazily, phforce.simulate/phforce.verify stay callable once their modules are
+names are imported lazily, phforce.simulate/phforce.verify are the API functions whatever else is
 imported, and Controller.shipped/from_spec compile controllers that agree with the NumPy
 reference."""
 
@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 import phforce
-from phforce.errors import PhforceError
-from phforce.paths import REPO_ROOT
-from phforce.reference import Reference
+from phforce.core.errors import PhforceError
+from phforce.core.paths import REPO_ROOT
+from phforce.reference.model import Reference
 
 
 def readme_example() -> str:
@@ -41,7 +41,7 @@ def test_the_readme_example_runs(tmp_path, monkeypatch):
 def test_import_is_lazy():
     code = (
         "import sys, json, phforce\n"
-        "heavy = ('numpy', 'casadi', 'mujoco', 'rich', 'phforce.api', 'phforce.spec')\n"
+        "heavy = ('numpy', 'casadi', 'mujoco', 'rich', 'phforce.api', 'phforce.core.spec')\n"
         "before = [m for m in heavy if m in sys.modules]\n"
         "phforce.load_spec\n"
         "print(json.dumps([before, 'phforce.api' in sys.modules, phforce.__version__]))\n"
@@ -60,22 +60,15 @@ def test_unknown_names_raise_attribute_error():
     assert {"build", "Controller", "simulate", "verify", "get_include"} <= set(dir(phforce))
 
 
-def test_simulate_and_verify_stay_callable_after_their_modules_are_imported(monkeypatch):
+def test_simulate_and_verify_are_the_api_functions_after_their_modules_are_imported():
     import phforce.api
-    import phforce.simulate as sim_module
-    import phforce.verify as verify_module
+    import phforce.check.verify as verify_module
+    import phforce.sim.simulate as sim_module
 
-    assert phforce.simulate is sim_module and phforce.verify is verify_module
-    assert verify_module.VerifyOptions is phforce.VerifyOptions  # the module's contents too
-    calls = []
-    monkeypatch.setattr(phforce.api, "simulate", lambda *a, **k: calls.append(("sim", a, k)))
-    monkeypatch.setattr(phforce.api, "verify", lambda *a, **k: calls.append(("verify", a, k)))
-    phforce.simulate("planar_elbow", backend="numpy")
-    phforce.verify("ur5", samples=10)
-    assert calls == [
-        ("sim", ("planar_elbow",), {"backend": "numpy"}),
-        ("verify", ("ur5",), {"samples": 10}),
-    ]
+    # the modules sit in subpackages, so importing them does not rebind phforce.simulate/verify
+    assert phforce.simulate is phforce.api.simulate and phforce.verify is phforce.api.verify
+    assert sim_module is not phforce.simulate and verify_module is not phforce.verify
+    assert verify_module.VerifyOptions is phforce.VerifyOptions
 
 
 def _matches_reference(ctrl: phforce.Controller) -> bool:
@@ -114,7 +107,9 @@ def test_controller_shipped_and_from_spec(tmp_path):
 
 
 def test_verify_takes_option_fields(tmp_path):
-    skip = frozenset(s for s in phforce.verify.SECTIONS if s != "checks")
+    from phforce.check.verify import SECTIONS
+
+    skip = frozenset(s for s in SECTIONS if s != "checks")
     doc = phforce.verify("planar_elbow", samples=200, skip=skip, out_dir=tmp_path)
     assert doc["passed"] and doc["samples"] == 200 and doc["sections"] == ["checks"]
     assert doc["library"]["source"] == "generated/planar_elbow (checked in)"

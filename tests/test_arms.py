@@ -12,11 +12,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from phforce.errors import PhforceError
-from phforce.plant import Plant, environment_kind, rotation_vector, simulate
-from phforce.reference import Reference
-from phforce.spec import ROBOTS_DIR, check_against_urdf, load_spec
-from phforce.urdf_vendor import ROBOTS, vendor_text
+from phforce.core.errors import PhforceError
+from phforce.core.spec import ROBOTS_DIR, check_against_urdf, load_spec
+from phforce.core.urdf_vendor import ROBOTS, vendor_text
+from phforce.reference.model import Reference
+from phforce.sim.plant import Plant, environment_kind, rotation_vector, simulate
 
 ARMS = ("ur5", "jaco2")
 
@@ -77,7 +77,7 @@ def _example_robot_data() -> Path | None:
     if env:
         return Path(env)
     try:
-        from phforce.urdf_vendor import find_source
+        from phforce.core.urdf_vendor import find_source
 
         return find_source()
     except PhforceError:
@@ -86,7 +86,7 @@ def _example_robot_data() -> Path | None:
 
 @pytest.mark.skipif(_example_robot_data() is None, reason="example-robot-data not installed")
 def test_revendoring_reproduces_the_shipped_urdfs(tmp_path):
-    from phforce.urdf_vendor import vendor
+    from phforce.core.urdf_vendor import vendor
 
     for path in vendor(_example_robot_data(), tmp_path):
         shipped = ROBOTS_DIR / path.parent.name / path.name
@@ -105,8 +105,8 @@ def test_specs_are_valid_and_square(arm):
 def test_target_pose_is_inside_the_workspace(arm):
     """x* = [L0 + f*/k; s*] has a configuration near q_seed inside [q_min, q_max]."""
     spec, ref = arm
-    from phforce.reference import target_configuration
-    from phforce.workspace import in_workspace
+    from phforce.reference.model import target_configuration
+    from phforce.reference.workspace import in_workspace
 
     q = target_configuration(spec, ref)
     x, _, _ = ref.task(q)
@@ -228,8 +228,8 @@ def test_plant_refuses_constrained_orientation_without_rotational_stiffness():
 
 
 def test_natural_coordinates_of_every_task_type():
-    from phforce.plant import natural_task_coordinates
-    from phforce.spec import TaskSpec
+    from phforce.core.spec import TaskSpec
+    from phforce.sim.plant import natural_task_coordinates
 
     pos = np.array([0.3, -0.4, 0.5])
     anchor = (0.1, 0.1, 0.1)
@@ -256,7 +256,7 @@ def test_natural_coordinates_of_every_task_type():
 
 def test_vendor_refuses_unknown_names(tmp_path):
     proc = subprocess.run(
-        [sys.executable, "-m", "phforce.urdf_vendor", "--source", str(tmp_path), "my_arm"],
+        [sys.executable, "-m", "phforce.core.urdf_vendor", "--source", str(tmp_path), "my_arm"],
         capture_output=True,
         text=True,
     )

@@ -11,11 +11,17 @@ from typing import Any
 import pytest
 from conftest import copy_spec
 
-from phforce import pipeline
-from phforce.cli import main
-from phforce.errors import BuildError, SpecError
-from phforce.pipeline import LOCK_NAME, build_robot, cached_build, regenerate, stale_reason
-from phforce.spec import load_spec
+from phforce.apps.cli import main
+from phforce.core.errors import BuildError, SpecError
+from phforce.core.spec import load_spec
+from phforce.toolchain import pipeline
+from phforce.toolchain.pipeline import (
+    LOCK_NAME,
+    build_robot,
+    cached_build,
+    regenerate,
+    stale_reason,
+)
 
 
 def snapshot(folder: Path) -> dict[str, tuple[int, int, bytes]]:

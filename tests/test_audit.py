@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from helpers import variant_libraries
 
-from phforce import audit
-from phforce import proofcheck as pc
-from phforce.binding import CController
+from phforce.binding.controller import CController
+from phforce.check import audit
+from phforce.check import proofcheck as pc
 
 
 @pytest.fixture(scope="module")

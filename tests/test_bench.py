@@ -1,4 +1,4 @@
-"""`phforce bench` (phforce.bench) merging, and the Pinocchio harness's build configuration.
+"""`phforce bench` (phforce.apps.bench) merging, and the Pinocchio harness's build configuration.
 
 The C++ harness itself is built and timed only by the benchmark (about a minute to compile).
 """
@@ -14,9 +14,9 @@ from pathlib import Path
 
 import pytest
 
-import phforce.bench as bench
-from phforce.errors import CheckFailed, PhforceError
-from phforce.paths import REPO_ROOT
+import phforce.apps.bench as bench
+from phforce.core.errors import CheckFailed, PhforceError
+from phforce.core.paths import REPO_ROOT
 
 
 def _load_benchmark(name: str):

@@ -8,10 +8,10 @@ import os
 import shutil
 from pathlib import Path
 
-from phforce.binding import CController, load_library
+from phforce.binding.controller import CController, load_library
 from phforce.codegen.build import compile_shared
 from phforce.codegen.manifest import sha256_hex
-from phforce.paths import generated_dir
+from phforce.core.paths import generated_dir
 
 
 def _with_default_kf(tmp_path: Path, kf: str) -> Path:

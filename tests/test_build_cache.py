@@ -10,13 +10,13 @@ from pathlib import Path
 import pytest
 from conftest import copy_spec
 
-from phforce import pipeline
-from phforce.cli import main
-from phforce.errors import IntegrityError
-from phforce.pipeline import cached_build, cached_compile, stale_reason, stamp_path
-from phforce.simulate import run
-from phforce.spec import load_spec
-from phforce.verify import VerifyOptions, resolve_library
+from phforce.apps.cli import main
+from phforce.check.verify import VerifyOptions, resolve_library
+from phforce.core.errors import IntegrityError
+from phforce.core.spec import load_spec
+from phforce.sim.simulate import run
+from phforce.toolchain import pipeline
+from phforce.toolchain.pipeline import cached_build, cached_compile, stale_reason, stamp_path
 
 
 @pytest.fixture(scope="module")

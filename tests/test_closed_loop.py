@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from phforce.metrics import run_metrics, simulate_law
-from phforce.reference import target_configuration
+from phforce.reference.model import target_configuration
+from phforce.sim.metrics import run_metrics, simulate_law
 
 
 @pytest.fixture(scope="module")

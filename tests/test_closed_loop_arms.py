@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 from phforce.codegen.build import compile_shared
-from phforce.metrics import run_metrics, simulate_law
-from phforce.paths import generated_dir
-from phforce.reference import Reference, target_configuration
-from phforce.spec import load_spec
+from phforce.core.paths import generated_dir
+from phforce.core.spec import load_spec
+from phforce.reference.model import Reference, target_configuration
+from phforce.sim.metrics import run_metrics, simulate_law
 
 
 @pytest.fixture(scope="module")

@@ -6,10 +6,10 @@ import casadi as cs
 import numpy as np
 import pytest
 
-from phforce.binding import CController
+from phforce.binding.controller import CController
+from phforce.check.proofcheck import q_matrix, sample_states
 from phforce.derive.closed_loop import closed_loop_functions
 from phforce.derive.law import derive
-from phforce.proofcheck import q_matrix, sample_states
 
 
 @pytest.fixture(scope="module")

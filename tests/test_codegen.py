@@ -8,9 +8,9 @@ import json
 import pytest
 
 from phforce.codegen.build import exported_symbols
-from phforce.paths import generated_dir
-from phforce.pipeline import differing_files, regenerate
-from phforce.spec import shipped_robots
+from phforce.core.paths import generated_dir
+from phforce.core.spec import shipped_robots
+from phforce.toolchain.pipeline import differing_files, regenerate
 
 UPDATE = "phforce regenerate"
 

@@ -8,11 +8,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from phforce.binding import CController
+from phforce.binding.controller import CController
 from phforce.codegen.build import compile_shared
-from phforce.errors import PhforceError
-from phforce.paths import generated_dir
-from phforce.spec import load_spec
+from phforce.core.errors import PhforceError
+from phforce.core.paths import generated_dir
+from phforce.core.spec import load_spec
 
 SINGULAR = -6
 

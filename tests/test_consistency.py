@@ -1,6 +1,6 @@
-"""MuJoCo vs Pinocchio model consistency (phforce.plant.check_model_consistency) on every shipped
-robot, and its failure on perturbed models: the message names the quantity, the entry, the size
-of the error, q and the likely cause."""
+"""MuJoCo vs Pinocchio model consistency (phforce.sim.plant.check_model_consistency) on every
+shipped robot, and its failure on perturbed models: the message names the quantity, the entry, the
+size of the error, q and the likely cause."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from phforce.errors import ModelMismatchError, PhforceError
-from phforce.plant import CONSISTENCY_QUANTITIES, Plant, check_model_consistency
-from phforce.spec import load_spec, shipped_robots
+from phforce.core.errors import ModelMismatchError, PhforceError
+from phforce.core.spec import load_spec, shipped_robots
+from phforce.sim.plant import CONSISTENCY_QUANTITIES, Plant, check_model_consistency
 
 
 @pytest.fixture(scope="module")

@@ -21,12 +21,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from phforce.binding import CController
+from phforce.binding.controller import CController
 from phforce.codegen.build import STRICT_FLAGS, compiler
-from phforce.cpackage import RUNTIME_ARCHIVE, package_files
-from phforce.paths import REPO_ROOT
-from phforce.pipeline import build_robot
-from phforce.spec import load_spec
+from phforce.core.paths import REPO_ROOT
+from phforce.core.spec import load_spec
+from phforce.toolchain.cpackage import RUNTIME_ARCHIVE, package_files
+from phforce.toolchain.pipeline import build_robot
 
 ROBOTS = ("planar_elbow", "ur5")
 EXAMPLE = REPO_ROOT / "examples" / "cpp_controller"
@@ -173,7 +173,7 @@ def test_a_c_program_builds_from_the_pkgconfig_file(derived, tmp_path):
 _PROBE = """
 import ctypes, json, sys
 import numpy as np
-from phforce.binding import CController
+from phforce.binding.controller import CController
 decoy = ctypes.CDLL(sys.argv[1], mode=ctypes.RTLD_GLOBAL)
 out = {}
 for lib, robot in zip(sys.argv[2::2], sys.argv[3::2]):

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from phforce.binding import CController
-from phforce.proofcheck import sample_states
+from phforce.binding.controller import CController
+from phforce.check.proofcheck import sample_states
 
 
 @pytest.fixture(scope="module")

@@ -8,10 +8,10 @@ import shutil
 
 from conftest import copy_spec
 
-from phforce.cli import main
-from phforce.demo import compare_with_generated
-from phforce.paths import generated_dir
-from phforce.spec import load_spec
+from phforce.apps.cli import main
+from phforce.apps.demo import compare_with_generated
+from phforce.core.paths import generated_dir
+from phforce.core.spec import load_spec
 
 
 def test_demo_writes_json_and_plot(tmp_path):

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from helpers import RateLimited
 
-from phforce import discrete as ds
+from phforce.check import discrete as ds
 
 
 def test_robust_law_is_stable_at_the_papers_4_ms(spec, ref, lib):
@@ -71,9 +71,9 @@ UR5_SINGULAR = np.array([0.0, -1.2, 0.0, -1.5, -1.5, 0.0])
 @pytest.fixture(scope="module")
 def ur5(tmp_path_factory):
     from phforce.codegen.build import compile_shared
-    from phforce.paths import generated_dir
-    from phforce.reference import Reference
-    from phforce.spec import load_spec
+    from phforce.core.paths import generated_dir
+    from phforce.core.spec import load_spec
+    from phforce.reference.model import Reference
 
     spec = load_spec("ur5")
     lib = compile_shared(generated_dir() / "ur5", tmp_path_factory.mktemp("ur5") / "libur5.so")
@@ -99,8 +99,8 @@ def test_a_diverging_search_ends_normally_and_verify_reports_it(ur5, monkeypatch
     an error) and the JSON and the report are written."""
     from rich.console import Console
 
-    from phforce.verify import VerifyOptions, run_verify
-    from phforce.verify_report import markdown_report, write_json
+    from phforce.check.report import markdown_report, write_json
+    from phforce.check.verify import VerifyOptions, run_verify
 
     spec, ref, lib = ur5
     monkeypatch.setattr(ds, "initial_state", lambda spec, ref: UR5_SINGULAR.copy())
@@ -142,6 +142,6 @@ def test_the_study_runs_the_step_as_shipped_and_flags_limits_that_destabilise(
     assert out["laws"]["robust"]["stable_at_period"] is False
     assert out["laws_without_limits"]["robust"]["stable_at_period"] is True
     assert out["limits_regressions"] == ["robust"]
-    from phforce.verify import verdict
+    from phforce.check.verify import verdict
 
     assert "discrete:robust_destabilised_by_limits" in verdict({"discrete": out})

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from helpers import RateLimited
 
-from phforce import binding
-from phforce import envelope as en
-from phforce.errors import PhforceError
-from phforce.verify import verdict
+from phforce.binding import controller as binding
+from phforce.check import envelope as en
+from phforce.check.verify import verdict
+from phforce.core.errors import PhforceError
 
 SCENARIOS = [
     en.Scenario(1.0, 0.0, 0, 4.0),  # nominal: converges
@@ -170,9 +170,9 @@ def test_a_case_whose_law_alone_lives_beyond_tau_max_is_not_a_regression():
 
 @pytest.mark.parametrize(("grid", "runs"), [("default", 120), ("full", 200)])
 def test_verify_cli_runs_the_chosen_grid(monkeypatch, grid, runs):
-    import phforce.verify as verify_module
-    import phforce.verify_report as verify_report
-    from phforce.cli import main
+    import phforce.check.report as verify_report
+    import phforce.check.verify as verify_module
+    from phforce.apps.cli import main
 
     seen = {}
 

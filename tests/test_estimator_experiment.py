@@ -9,14 +9,14 @@ import tomllib
 import numpy as np
 import pytest
 
-from phforce.binding import CController
-from phforce.errors import SpecError
-from phforce.estimator_experiment import Scenario, estimator_configs, run_experiment
-from phforce.estimators import EstimatorConfig
-from phforce.paths import generated_dir
-from phforce.plant import Plant
-from phforce.reference import Reference
-from phforce.spec import ROBOTS_DIR, load_spec
+from phforce.apps.estimators_study import Scenario, estimator_configs, run_experiment
+from phforce.binding.controller import CController
+from phforce.core.errors import SpecError
+from phforce.core.paths import generated_dir
+from phforce.core.spec import ROBOTS_DIR, load_spec
+from phforce.reference.estimators import EstimatorConfig
+from phforce.reference.model import Reference
+from phforce.sim.plant import Plant
 
 
 def _write_spec(tmp_path, servo: dict, extra: str = "") -> str:

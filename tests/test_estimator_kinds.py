@@ -1,17 +1,20 @@
-"""The estimator table (phforce/estimator_kinds.py) against the C runtime, the NumPy references,
-the spec loader, the spec schema and the emitter.
+"""The estimator table (phforce/core/estimator_kinds.py) against the C runtime, the NumPy
+references, the spec loader, the spec schema and the emitter.
 
 Checklist for adding an estimator kind (nothing else is edited by hand):
 
-1. its entry in ``KINDS`` of phforce/estimator_kinds.py (name, ``PHF_EST_*`` constant and value,
+1. its entry in ``KINDS`` of phforce/core/estimator_kinds.py (name, ``PHF_EST_*`` constant and
+value,
    equation, the keys it reads, the reference class's name, whether it reads r and rdot, the
    documentation text), and a ``Param`` in ``PARAMS`` for each key no kind had;
-2. its NumPy reference class in phforce/estimators.py, a ``ReferenceEstimator`` subclass (it
+2. its NumPy reference class in phforce/reference/estimators.py, a ``ReferenceEstimator`` subclass
+(it
    registers itself under its class name), written from the paper's equation;
 3. its ``PHF_EST_*`` constant in ``phf_estimator_kind`` (runtime/include/phforce.h);
 4. its C implementation in runtime/src/estimators.c: the kind check of ``phf_estimator_init`` and
    a case of ``phf_estimator_update``'s switch;
-5. ``python -m phforce.spec_schema`` (re-renders docs/spec.md's table and docs/spec.schema.json).
+5. ``python -m phforce.core.spec_schema`` (re-renders docs/spec.md's table and
+docs/spec.schema.json).
 
 A new key is also a field of ``phf_estimator_config`` (the header) and of its mirrors
 (``cestimators._Config``, ``spec.EstimatorSpec``, ``estimators.EstimatorConfig``), which
@@ -31,15 +34,20 @@ import numpy as np
 import pytest
 from conftest import copy_spec
 
-from phforce import estimator_kinds, spec_schema
-from phforce.binding import CController
-from phforce.cestimators import CEstimator, _Config, config_struct, state_view
+from phforce.binding.controller import CController
+from phforce.binding.estimators import CEstimator, _Config, config_struct, state_view
 from phforce.codegen.emit import _estimator_c
-from phforce.errors import PhforceError, SpecError
-from phforce.estimators import EstimatorConfig, ReferenceEstimator, config_of, make_estimator
-from phforce.paths import runtime_dir
-from phforce.simulate import NumpyController
-from phforce.spec import EstimatorSpec, load_spec
+from phforce.core import estimator_kinds, spec_schema
+from phforce.core.errors import PhforceError, SpecError
+from phforce.core.paths import runtime_dir
+from phforce.core.spec import EstimatorSpec, load_spec
+from phforce.reference.estimators import (
+    EstimatorConfig,
+    ReferenceEstimator,
+    config_of,
+    make_estimator,
+)
+from phforce.sim.simulate import NumpyController
 
 NAMES = list(estimator_kinds.NAMES)
 DT = 0.004

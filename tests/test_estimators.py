@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from phforce.cestimators import CEstimator
-from phforce.errors import PhforceError
-from phforce.estimators import EstimatorConfig, make_estimator
+from phforce.binding.estimators import CEstimator
+from phforce.core.errors import PhforceError
+from phforce.reference.estimators import EstimatorConfig, make_estimator
 
 DT = 0.004
 CONFIGS = {

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import pytest
 
-from phforce.estimator_experiment import closed_loop, estimator_configs
+from phforce.apps.estimators_study import closed_loop, estimator_configs
 
 DURATION_S = 8.0
 

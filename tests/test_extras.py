@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from phforce.console import PlainConsole, PlainProgress, PlainTable, plain_escape, strip_markup
-from phforce.errors import PhforceError
-from phforce.extras import EXTRAS, MissingExtra, pyplot, require
+from phforce.core.console import PlainConsole, PlainProgress, PlainTable, plain_escape, strip_markup
+from phforce.core.errors import PhforceError
+from phforce.core.extras import EXTRAS, MissingExtra, pyplot, require
 
 ALL = ("mujoco", "matplotlib", "rich")
 
@@ -42,17 +42,17 @@ def _python(code: str, cwd: Path, blocked: tuple[str, ...] = ALL) -> subprocess.
 
 
 def _cli(args: list[str], cwd: Path, blocked: tuple[str, ...] = ALL) -> subprocess.CompletedProcess:
-    code = f"from phforce.cli import main\nsys.exit(main({args!r}))\n"
+    code = f"from phforce.apps.cli import main\nsys.exit(main({args!r}))\n"
     return _python(code, cwd, blocked)
 
 
 def test_the_package_and_its_api_import_without_the_extras(tmp_path):
     proc = _python(
         """
-        import phforce, phforce.cli, phforce.verify, phforce.console
+        import phforce, phforce.apps.cli, phforce.check.verify, phforce.core.console
         for name in ("load_spec", "build", "Controller", "verify", "VerifyOptions"):
             getattr(phforce, name)
-        assert not phforce.console.HAVE_RICH
+        assert not phforce.core.console.HAVE_RICH
         assert not any(m.split(".")[0] in BLOCKED for m in sys.modules), sorted(sys.modules)
         print("ok")
         """,
@@ -96,7 +96,7 @@ def test_the_api_raises_missing_extra(tmp_path):
     proc = _python(
         """
         import phforce
-        from phforce.errors import PhforceError
+        from phforce.core.errors import PhforceError
         try:
             phforce.simulate("planar_elbow", backend="numpy")
         except PhforceError as exc:
@@ -122,7 +122,7 @@ def test_derive_build_controller_and_verify_without_the_extras(tmp_path):
         """
         import numpy as np
         import phforce
-        from phforce.reference import Reference
+        from phforce.reference.model import Reference
         built = phforce.build("planar_elbow", "d")
         ctrl = phforce.Controller(built.library, "planar_elbow")
         q, qdot, f, z = np.array([0.3, 1.6]), np.zeros(2), np.array([9.0]), np.zeros(1)

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from phforce.codegen.build import STRICT_FLAGS, compiler, generated_sources
-from phforce.paths import generated_dir, runtime_dir
+from phforce.core.paths import generated_dir, runtime_dir
 
 VALGRIND = shutil.which("valgrind")
 

@@ -14,9 +14,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from phforce.binding import CController
+from phforce.binding.controller import CController
 from phforce.codegen.build import compile_sanitized_executable
-from phforce.paths import generated_dir, runtime_dir
+from phforce.core.paths import generated_dir, runtime_dir
 
 FUZZ_ITERATIONS = 1_000_000
 STATUSES = {0, 1, 2, 3, 4, 5, 6, 7, -1, -3, -4, -5, -6}

@@ -11,14 +11,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from phforce.binding import CController
-from phforce.errors import PhforceError
-from phforce.kernels import KERNEL_STATUS, KernelsHandle, check_jacobi_convergence
-from phforce.paths import generated_dir
-from phforce.pipeline import build_robot
-from phforce.proofcheck import compare_laws_and_terms, law_comparison, run_checks
-from phforce.reference import Reference
-from phforce.spec import ROBOTS_DIR, load_spec
+from phforce.binding.controller import CController
+from phforce.binding.kernels import KERNEL_STATUS, KernelsHandle, check_jacobi_convergence
+from phforce.check.proofcheck import compare_laws_and_terms, law_comparison, run_checks
+from phforce.core.errors import PhforceError
+from phforce.core.paths import generated_dir
+from phforce.core.spec import ROBOTS_DIR, load_spec
+from phforce.reference.model import Reference
+from phforce.toolchain.pipeline import build_robot
 
 HERE = Path(__file__).resolve().parent
 UR5_SPEC = HERE / "specs" / "ur5_pose.toml"

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from adam.casadi import KinDynComputations
 
+from phforce.core.spec import load_spec
 from phforce.derive.inertia import world_dynamics
-from phforce.spec import load_spec
 
 GRAVITY = (0.3, -0.2, -9.81)  # tilted, so that every axis carries a gravity torque
 

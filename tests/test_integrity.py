@@ -12,13 +12,13 @@ from pathlib import Path
 import pytest
 from conftest import copy_spec
 
-from phforce.cli import main
+from phforce.apps.cli import main
+from phforce.check.verify import VerifyOptions, resolve_library
 from phforce.codegen.build import compile_shared, exported_symbols
 from phforce.codegen.manifest import check_generated, sha256_hex
-from phforce.errors import IntegrityError
-from phforce.paths import generated_dir
-from phforce.spec import load_spec, shipped_robots
-from phforce.verify import VerifyOptions, resolve_library
+from phforce.core.errors import IntegrityError
+from phforce.core.paths import generated_dir
+from phforce.core.spec import load_spec, shipped_robots
 
 ONLY_GENERATED = ["--skip", "checks", "--skip", "casadi", "--skip", "symbolic", "--skip", "audit",
                   "--skip", "discrete", "--skip", "envelope"]  # fmt: skip
@@ -87,7 +87,7 @@ def test_a_stale_folder_is_refused(tmp_path, capsys):
 def test_a_stale_checked_in_folder_of_a_shipped_robot_is_refused(tmp_path, monkeypatch):
     """The shipped robot's spec changed without `phforce regenerate`: verify says so instead of
     verifying something else."""
-    import phforce.verify as verify
+    import phforce.check.verify as verify
 
     spec = load_spec(copy_spec(tmp_path / "spec", name="planar_elbow",
                                edits={"kf = 25.0": "kf = 20.0"}))  # fmt: skip
@@ -121,7 +121,7 @@ def test_a_crafted_manifest_cannot_name_a_file_outside_the_folder(tmp_path):
 def test_controller_shipped_refuses_a_stale_checked_in_folder(tmp_path, monkeypatch):
     """A coherent folder (stamps, manifest and digests agree) emitted for another spec digest."""
     import phforce
-    import phforce.paths
+    import phforce.core.paths
 
     gen = copy_generated(tmp_path)
     manifest = json.loads((gen / "manifest.json").read_text())
@@ -133,7 +133,7 @@ def test_controller_shipped_refuses_a_stale_checked_in_folder(tmp_path, monkeypa
     manifest["spec_sha256"] = new
     (gen / "manifest.json").write_text(json.dumps(manifest))
     check_generated(gen)  # coherent in itself
-    monkeypatch.setattr(phforce.paths, "generated_dir", lambda: gen.parent)
+    monkeypatch.setattr(phforce.core.paths, "generated_dir", lambda: gen.parent)
     with pytest.raises(IntegrityError, match="stale: .*phforce regenerate planar_elbow"):
         phforce.Controller.shipped("planar_elbow", out_dir=tmp_path / "o")
     assert not (tmp_path / "o").exists()

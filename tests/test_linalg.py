@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from phforce.codegen.build import STRICT_FLAGS, compile_sanitized_executable, compiler
+from phforce.core.paths import runtime_dir
 from phforce.derive.general import JACOBI_TOL, default_sweeps
-from phforce.paths import runtime_dir
 
 _DP = ctypes.POINTER(ctypes.c_double)
 

@@ -15,9 +15,9 @@ from typing import Any
 
 import pytest
 
-from phforce.cli import main
-from phforce.spec import ROBOTS_DIR
-from phforce.spec_schema import REQUIRED
+from phforce.apps.cli import main
+from phforce.core.spec import ROBOTS_DIR
+from phforce.core.spec_schema import REQUIRED
 
 SHIPPED = ROBOTS_DIR / "planar_elbow"
 #: a numerical warning would be a second line on stderr outside pytest
@@ -590,7 +590,7 @@ def test_urdfdom_prints_nothing_before_the_error(workdir, capfd):
 def test_mujoco_writes_no_log_file(workdir):
     import mujoco
 
-    import phforce.plant as plant
+    import phforce.sim.plant as plant
 
     m = mujoco.MjModel.from_xml_string(
         '<mujoco><worldbody><body><freejoint/><geom size=".1"/></body></worldbody></mujoco>'

@@ -1,4 +1,5 @@
-"""The model URDF (phforce/model_urdf.py): raw ROS-style URDFs, locked joints, frames as links."""
+"""The model URDF (phforce/core/model_urdf.py): raw ROS-style URDFs, locked joints, frames as
+links."""
 
 from __future__ import annotations
 
@@ -11,11 +12,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from phforce import model_urdf
-from phforce.errors import SpecError
-from phforce.plant import Plant
-from phforce.reference import Reference
-from phforce.spec import ROBOTS_DIR, check_against_urdf, load_spec
+from phforce.core import model_urdf
+from phforce.core.errors import SpecError
+from phforce.core.spec import ROBOTS_DIR, check_against_urdf, load_spec
+from phforce.reference.model import Reference
+from phforce.sim.plant import Plant
 
 SHIPPED = ROBOTS_DIR / "planar_elbow"
 
@@ -210,7 +211,7 @@ def test_cli_simulate_accepts_a_locked_gripper(tmp_path):
         ),
     )
     proc = subprocess.run(
-        [sys.executable, "-m", "phforce.cli", "simulate", str(path), "--backend", "numpy",
+        [sys.executable, "-m", "phforce.apps.cli", "simulate", str(path), "--backend", "numpy",
          "--duration", "0.05"],
         capture_output=True, text=True,
     )  # fmt: skip

@@ -16,11 +16,11 @@ from pathlib import Path
 
 import pytest
 
-from phforce import pipeline
-from phforce.cli import main
+from phforce.apps.cli import main
 from phforce.codegen import build
 from phforce.codegen.manifest import sha256_hex
-from phforce.paths import generated_dir
+from phforce.core.paths import generated_dir
+from phforce.toolchain import pipeline
 
 ROBOT = "planar_elbow"
 LAWS, MODEL = f"{ROBOT}_laws.c", f"{ROBOT}_model.c"
@@ -195,8 +195,8 @@ def test_a_single_token_edit_is_caught(base, tmp_path, capsys, name, fname, edit
 def test_a_null_pointer_in_the_descriptor_fails_its_items(spec, lib):
     """A descriptor whose limits or estimator pointer is NULL (hand-written C) fails those items
     instead of crashing the read."""
-    from phforce.binding import _Model, load_model
-    from phforce.generated_checks import descriptor_items
+    from phforce.binding.controller import _Model, load_model
+    from phforce.check.generated import descriptor_items
 
     _, ptr = load_model(lib, ROBOT)
     assert all(it["passed"] for it in descriptor_items(spec, ptr.contents))

@@ -15,14 +15,14 @@ from pathlib import Path
 import pytest
 from rich.console import Console
 
-from phforce.envelope import default_scenarios
-from phforce.errors import PhforceError
-from phforce.metrics import run_metrics
-from phforce.pipeline import build_robot
-from phforce.simulate import run
-from phforce.spec import load_spec
-from phforce.urdf_vendor import find_source
-from phforce.verify import VerifyOptions, run_verify
+from phforce.check.envelope import default_scenarios
+from phforce.check.verify import VerifyOptions, run_verify
+from phforce.core.errors import PhforceError
+from phforce.core.spec import load_spec
+from phforce.core.urdf_vendor import find_source
+from phforce.sim.metrics import run_metrics
+from phforce.sim.simulate import run
+from phforce.toolchain.pipeline import build_robot
 
 try:
     ERD: Path | None = find_source()
@@ -64,7 +64,7 @@ EE_FRAME = {"z1": "link06_tool", "so100": "wrist_tool", "ur10": "tool0", "xarm7"
 def _new(tmp: Path, name: str) -> subprocess.CompletedProcess:
     upstream, args = ROBOTS[name]
     return subprocess.run(
-        [sys.executable, "-m", "phforce.cli", "new", str(ERD / upstream), "--name", name,
+        [sys.executable, "-m", "phforce.apps.cli", "new", str(ERD / upstream), "--name", name,
          "--out", str(tmp), *args],
         capture_output=True, text=True,
     )  # fmt: skip
@@ -135,7 +135,7 @@ def test_new_bad_input_is_one_line_exit_2(args, field, tmp_path):
     if ERD is None:
         pytest.skip("example-robot-data not installed")
     proc = subprocess.run(
-        [sys.executable, "-m", "phforce.cli", "new", str(ERD / ROBOTS["z1"][0]),
+        [sys.executable, "-m", "phforce.apps.cli", "new", str(ERD / ROBOTS["z1"][0]),
          "--out", str(tmp_path / "o"), *args],
         capture_output=True, text=True,
     )  # fmt: skip
@@ -149,7 +149,7 @@ def test_new_bad_input_is_one_line_exit_2(args, field, tmp_path):
 
 def test_new_then_tune(tmp_path):
     proc = subprocess.run(
-        [sys.executable, "-m", "phforce.cli", "new", str(ERD / ROBOTS["so100"][0]),
+        [sys.executable, "-m", "phforce.apps.cli", "new", str(ERD / ROBOTS["so100"][0]),
          "--name", "so100", "--out", str(tmp_path), *ROBOTS["so100"][1], "--tune",
          "--tune-steps", "0"],
         capture_output=True, text=True,
@@ -166,7 +166,7 @@ def test_new_spherical_task(tmp_path):
     upstream, args = ROBOTS["so100"]
     args = [a if a != "cartesian" else "spherical" for a in args]
     proc = subprocess.run(
-        [sys.executable, "-m", "phforce.cli", "new", str(ERD / upstream), "--name", "so100s",
+        [sys.executable, "-m", "phforce.apps.cli", "new", str(ERD / upstream), "--name", "so100s",
          "--out", str(tmp_path), *args],
         capture_output=True, text=True,
     )  # fmt: skip

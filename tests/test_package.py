@@ -27,10 +27,10 @@ from pathlib import Path
 
 import pytest
 
-from phforce.cpackage import package_files
-from phforce.paths import REPO_ROOT, generated_dir, runtime_dir
-from phforce.pipeline import differing_files
-from phforce.spec import ROBOTS_DIR, shipped_robots
+from phforce.core.paths import REPO_ROOT, generated_dir, runtime_dir
+from phforce.core.spec import ROBOTS_DIR, shipped_robots
+from phforce.toolchain.cpackage import package_files
+from phforce.toolchain.pipeline import differing_files
 
 pytestmark = pytest.mark.package
 
@@ -244,7 +244,7 @@ def test_the_installed_api_builds_and_calls_the_law(venv, derived, tmp_path):
     and against the shipped controller (the wheel's generated C, compiled), in the venv."""
     code = f"""
 import json, numpy as np, phforce
-from phforce.reference import Reference
+from phforce.reference.model import Reference
 built = phforce.build("ur5", {str(derived["ur5"])!r})
 ctrl = phforce.Controller(built.library, "ur5")
 shipped = phforce.Controller.shipped("ur5", out_dir="shipped")

@@ -1,16 +1,16 @@
-"""Payload identification (phforce/payload.py) from the MuJoCo plant's raw sensor readings and
-from synthetic readings, and its refusal of poses that cannot separate weight from bias."""
+"""Payload identification (phforce/reference/payload.py) from the MuJoCo plant's raw sensor readings
+and from synthetic readings, and its refusal of poses that cannot separate weight from bias."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from phforce.errors import PhforceError
-from phforce.payload import identify_payload, identify_payload_from_poses
-from phforce.plant import Plant
-from phforce.reference import Reference
-from phforce.spec import load_spec
+from phforce.core.errors import PhforceError
+from phforce.core.spec import load_spec
+from phforce.reference.model import Reference
+from phforce.reference.payload import identify_payload, identify_payload_from_poses
+from phforce.sim.plant import Plant
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""Tests of the MuJoCo validation plant (phforce.plant) on the shipped planar_elbow."""
+"""Tests of the MuJoCo validation plant (phforce.sim.plant) on the shipped planar_elbow."""
 
 from __future__ import annotations
 
@@ -11,10 +11,10 @@ import mujoco
 import numpy as np
 import pytest
 
-import phforce.plant as plant_module
-from phforce.errors import ModelMismatchError, PhforceError
-from phforce.plant import Plant, SimResult, check_model_consistency, simulate
-from phforce.spec import load_spec
+import phforce.sim.plant as plant_module
+from phforce.core.errors import ModelMismatchError, PhforceError
+from phforce.core.spec import load_spec
+from phforce.sim.plant import Plant, SimResult, check_model_consistency, simulate
 
 Q_STRETCHED = np.array([0.3, 1.6])  # r = 0.380 m > L0 = 0.25 m
 Q_COMPRESSED = np.array([-0.3, 2.2])  # r = 0.209 m < L0
@@ -40,7 +40,7 @@ def planar_tool(q: np.ndarray) -> np.ndarray:
 
 
 def test_plain_import_pulls_no_casadi():
-    code = "import sys, phforce.plant; assert 'casadi' not in sys.modules, 'casadi imported'"
+    code = "import sys, phforce.sim.plant; assert 'casadi' not in sys.modules, 'casadi imported'"
     subprocess.run([sys.executable, "-c", code], check=True)
 
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from phforce.binding import CController
-from phforce.proofcheck import closed_loop_rates, run_checks, sample_states
-from phforce.reference_batch import reference_batch
+from phforce.binding.controller import CController
+from phforce.check.proofcheck import closed_loop_rates, run_checks, sample_states
+from phforce.reference.batch import reference_batch
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +34,7 @@ def test_check_passes_on_1000_states(checks, name):
 
 
 def test_tolerances_are_the_issue_s():
-    from phforce.proofcheck import TOLERANCES
+    from phforce.check.proofcheck import TOLERANCES
 
     assert TOLERANCES["c_vs_numpy"] <= 1e-8
     assert all(TOLERANCES[k] <= 1e-9 for k in TOLERANCES if k != "c_vs_numpy")
@@ -57,7 +57,7 @@ def test_closed_loop_residual_detects_a_wrong_controller(spec, ref, lib):
 
 def test_literal_C_of_z_fails_the_closed_loop(spec, ref, lib):
     """Eqs 28/37 print C(x, z); with it in Q the closed-loop identity fails (method notes)."""
-    from phforce.proofcheck import q_matrix
+    from phforce.check.proofcheck import q_matrix
 
     ctrl = CController(lib, spec.name, "robust")
     params = np.array(spec.params_vector())
@@ -81,7 +81,7 @@ def test_literal_C_of_z_fails_the_closed_loop(spec, ref, lib):
 def test_residual_checks_report_a_state_scaled_margin(checks):
     """run_checks judges the residual checks state by state against max(floor, c cond(A) eps)
     and reports the worst ratio and where it occurs."""
-    from phforce.proofcheck import SCALED_TOLERANCES
+    from phforce.check.proofcheck import SCALED_TOLERANCES
 
     for name, c in checks.items():
         if name in SCALED_TOLERANCES:
@@ -97,7 +97,7 @@ def test_scaled_tolerance_accepts_round_off_at_a_badly_conditioned_state():
     """A residual of 1e3 cond(A) eps at a state with cond(A) = 1e6 (2.2e-7) is round-off for a
     law that solves with sqrtm(A): the fixed tolerance rejects it, the scaled one accepts it,
     and the margin names that state."""
-    from phforce.proofcheck import EPS, SCALED_TOLERANCES, summarise
+    from phforce.check.proofcheck import EPS, SCALED_TOLERANCES, summarise
 
     cond = np.array([20.0, 1e6, 50.0])
     values = np.array([1e-13, 1e3 * EPS * 1e6, 3e-13])
@@ -114,7 +114,7 @@ def test_scaled_tolerance_accepts_round_off_at_a_badly_conditioned_state():
 def test_scaled_tolerance_rejects_a_perturbed_torque_at_a_well_conditioned_state(spec, ref, lib):
     """The compiled torque off by 1e-6 (relative) at one state of planar_elbow, where cond(A)
     is small, fails c_vs_numpy with the per-state tolerance; unperturbed it passes."""
-    from phforce import proofcheck as pc
+    from phforce.check import proofcheck as pc
 
     ev = pc.evaluate_batch(
         spec, CController(lib, spec.name, "robust"), ref, pc.sample_batch(spec, 200, seed=5)
@@ -133,9 +133,9 @@ def test_scaled_tolerances_do_not_loosen_the_shipped_robots(robot):
     """Over the sampled workspace of every shipped robot the per-state tolerance is the floor
     (the former fixed tolerance): the scaling only acts beyond their conditioning. cond_A is
     the 2-norm condition number of the reference's A."""
-    from phforce import proofcheck as pc
-    from phforce.reference import Reference
-    from phforce.spec import load_spec
+    from phforce.check import proofcheck as pc
+    from phforce.core.spec import load_spec
+    from phforce.reference.model import Reference
 
     spec = load_spec(robot)
     states = pc.sample_batch(spec, 2000, seed=0)

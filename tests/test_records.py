@@ -1,6 +1,6 @@
-"""The records that cross Python and C (phforce/records.py): the header blocks, the ctypes mirrors
-and the emitted initialisers come from one definition, and a library compiled with another layout
-or ABI is refused."""
+"""The records that cross Python and C (phforce/core/records.py): the header blocks, the ctypes
+mirrors and the emitted initialisers come from one definition, and a library compiled with another
+layout or ABI is refused."""
 
 from __future__ import annotations
 
@@ -16,19 +16,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from phforce import records
-from phforce.binding import CController, check_layout, library_layout, load_library
+from phforce.binding.controller import CController, check_layout, library_layout, load_library
 from phforce.codegen.build import compile_shared
-from phforce.errors import LayoutError
-from phforce.paths import PACKAGE_DIR, generated_dir, runtime_dir
+from phforce.core import records
+from phforce.core.errors import LayoutError
+from phforce.core.paths import PACKAGE_DIR, generated_dir, runtime_dir
 
-UPDATE = "python -m phforce.records"
+UPDATE = "python -m phforce.core.records"
 ROBOT = "planar_elbow"
 
 
 def test_header_blocks_are_rendered_from_the_records():
     stale = records.stale_headers(runtime_dir() / "include")
-    assert not stale, f"{[p.name for p in stale]} differ from phforce/records.py: run {UPDATE}"
+    assert not stale, f"{[p.name for p in stale]} differ from phforce/core/records.py: run {UPDATE}"
 
 
 def test_header_constants_and_abi_version_are_the_records():
@@ -53,9 +53,9 @@ def test_the_check_command_names_a_header_edited_by_hand(tmp_path, capsys):
 
 
 def test_the_mirrors_have_the_records_fields_and_no_hand_written_ones():
-    import phforce.binding as binding
-    import phforce.cestimators as cest
-    import phforce.kernels as kernels
+    import phforce.binding.controller as binding
+    import phforce.binding.estimators as cest
+    import phforce.binding.kernels as kernels
 
     mirrors = {
         "phf_limits": binding.Limits,
@@ -72,10 +72,10 @@ def test_the_mirrors_have_the_records_fields_and_no_hand_written_ones():
     for name, cls in mirrors.items():
         assert [f[0] for f in cls._fields_] == [f.name for f in records.record(name).fields]
         assert records.mirror_class(name) is cls
-    for module in ("binding.py", "kernels.py", "cestimators.py"):
+    for module in ("binding/controller.py", "binding/kernels.py", "binding/estimators.py"):
         # the only hand-written _fields_ left is phf_record_field's, the layout table's row
         text = (PACKAGE_DIR / module).read_text()
-        assert text.count("_fields_ = [") == (1 if module == "binding.py" else 0), module
+        assert text.count("_fields_ = [") == (1 if module == "binding/controller.py" else 0), module
 
 
 def test_the_library_reports_the_layout_of_the_mirrors(lib):
@@ -159,7 +159,7 @@ _CHANGED = textwrap.dedent(
     """
     import ctypes, dataclasses, json, shutil, sys
     from pathlib import Path
-    from phforce import records
+    from phforce.core import records
 
     out = Path(sys.argv[1])
     new = []
@@ -183,11 +183,11 @@ _CHANGED = textwrap.dedent(
     h.write_text(h.read_text().replace("#define PHF_ABI_VERSION 3", "#define PHF_ABI_VERSION 4"))
     records.write_headers(rt / "include")
 
-    import phforce.binding as binding  # its mirrors are built from the changed records
+    import phforce.binding.controller as binding  # its mirrors are built from the changed records
     import phforce.codegen.build as build
-    from phforce.binding import CController, load_library, load_model
-    from phforce.errors import LayoutError, PhforceError
-    from phforce.pipeline import regenerate
+    from phforce.binding.controller import CController, load_library, load_model
+    from phforce.core.errors import LayoutError, PhforceError
+    from phforce.toolchain.pipeline import regenerate
 
     build.runtime_dir = lambda: rt
     (gen,) = regenerate([sys.argv[3]], dest=out / "generated")
@@ -281,7 +281,7 @@ def test_a_changed_record_is_followed_everywhere_and_older_builds_are_refused(li
 
     # a library of the unchanged layout, loaded by the changed binding: refused, named
     old = doc["old_refused"]
-    assert "its records differ from this phforce's (phforce/records.py)" in old
+    assert "its records differ from this phforce's (phforce/core/records.py)" in old
     assert old.index("phf_limits.spare: not in the library") < old.index("sizeof(phf_limits)")
     assert "phf_model.spare: not in the library" in old
     assert "rebuild it (phforce derive)" in old

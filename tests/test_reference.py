@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from phforce.reference import dsqrtm_spd, sqrtm_spd
+from phforce.reference.model import dsqrtm_spd, sqrtm_spd
 
 
 def test_derivatives_match_finite_differences(spec, ref):
@@ -56,7 +56,7 @@ def test_eq43_holds_with_eq7(spec, ref):
 
 
 def test_reference_shares_no_code_with_the_casadi_path():
-    src = Path(__file__).resolve().parents[1] / "phforce" / "reference.py"
+    src = Path(__file__).resolve().parents[1] / "phforce" / "reference" / "model.py"
     imported = set()
     for node in ast.walk(ast.parse(src.read_text())):
         if isinstance(node, ast.Import):

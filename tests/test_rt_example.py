@@ -23,11 +23,11 @@ import numpy as np
 import pytest
 from conftest import copy_spec
 
-from phforce.binding import CController
+from phforce.binding.controller import CController
 from phforce.codegen.build import compiler
-from phforce.paths import REPO_ROOT
-from phforce.plant import Plant, simulate
-from phforce.spec import load_spec
+from phforce.core.paths import REPO_ROOT
+from phforce.core.spec import load_spec
+from phforce.sim.plant import Plant, simulate
 
 EXAMPLE = REPO_ROOT / "examples" / "rt_loop"
 MUJOCO_DIR = Path(mujoco.__file__).parent

@@ -13,11 +13,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from phforce.binding import CController
-from phforce.errors import SpecError
-from phforce.plant import Plant, simulate
-from phforce.reference import target_configuration
-from phforce.spec import load_spec
+from phforce.binding.controller import CController
+from phforce.core.errors import SpecError
+from phforce.core.spec import load_spec
+from phforce.reference.model import target_configuration
+from phforce.sim.plant import Plant, simulate
 from tests.test_spec import write_variant
 
 OK, LIMIT_TAU, LIMIT_RATE, LIMIT_SIGMA = 0, 1, 2, 4

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from helpers import run_runtime_c_test
 
-from phforce.binding import CController
-from phforce.errors import PhforceError
-from phforce.paths import generated_dir, runtime_dir
+from phforce.binding.controller import CController
+from phforce.core.errors import PhforceError
+from phforce.core.paths import generated_dir, runtime_dir
 
 
 def test_runtime_unit_tests_in_c(tmp_path):
@@ -54,7 +54,7 @@ def test_default_params_come_from_spec(lib, spec):
 def test_the_binding_reads_the_headers_abi_and_refuses_another(lib, spec, monkeypatch):
     import re
 
-    import phforce.binding as binding
+    import phforce.binding.controller as binding
 
     header = (runtime_dir() / "include" / "phforce.h").read_text()
     (abi,) = re.findall(r"#define PHF_ABI_VERSION (\d+)", header)
@@ -76,7 +76,7 @@ def test_phf_status_str_names_every_status_and_flag_combination(lib):
     import ctypes
     import re
 
-    from phforce.binding import status_name
+    from phforce.binding.controller import status_name
 
     fn = ctypes.CDLL(str(lib)).phf_status_str
     fn.restype, fn.argtypes = ctypes.c_char_p, [ctypes.c_int]

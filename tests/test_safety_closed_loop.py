@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from phforce.metrics import run_metrics
-from phforce.simulate import run
-from phforce.spec import load_spec
+from phforce.core.spec import load_spec
+from phforce.sim.metrics import run_metrics
+from phforce.sim.simulate import run
 
 SPEC = Path(__file__).parent / "specs" / "planar_elbow_light.toml"
 

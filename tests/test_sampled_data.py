@@ -9,10 +9,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from phforce.errors import PhforceError
-from phforce.metrics import force_error, simulate_law
-from phforce.pipeline import build_robot
-from phforce.reference import Reference, target_configuration
+from phforce.core.errors import PhforceError
+from phforce.reference.model import Reference, target_configuration
+from phforce.sim.metrics import force_error, simulate_law
+from phforce.toolchain.pipeline import build_robot
 
 
 @pytest.fixture(scope="module")

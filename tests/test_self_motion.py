@@ -1,5 +1,5 @@
-"""Self-motion coordinates (phforce/self_motion.py): the spec's entries, the CasADi chart against
-the independent NumPy one, the MuJoCo plant's coordinates, and the refusals."""
+"""Self-motion coordinates (phforce/core/self_motion.py): the spec's entries, the CasADi chart
+against the independent NumPy one, the MuJoCo plant's coordinates, and the refusals."""
 
 from __future__ import annotations
 
@@ -10,11 +10,11 @@ import casadi as cs
 import numpy as np
 import pytest
 
+from phforce.core.errors import SpecError
+from phforce.core.self_motion import SelfMotion
+from phforce.core.spec import ROBOTS_DIR, load_spec
 from phforce.derive.task import swivel_angle
-from phforce.errors import SpecError
-from phforce.reference import Reference, swivel_jet
-from phforce.self_motion import SelfMotion
-from phforce.spec import ROBOTS_DIR, load_spec
+from phforce.reference.model import Reference, swivel_jet
 
 PANDA = ROBOTS_DIR / "panda" / "panda.toml"
 
@@ -123,7 +123,7 @@ def test_joint_self_motion_row_is_the_unit_row(tmp_path):
 
 
 def test_plant_coordinates_match_the_reference(panda):
-    from phforce.plant import Plant
+    from phforce.sim.plant import Plant
 
     plant = Plant(panda)
     ref = Reference(panda)
@@ -184,8 +184,8 @@ def test_workspace_scan_tells_algorithmic_singularities_apart(tmp_path):
     """panda_joint2's angle as the seventh coordinate: the completed J is singular where the
     other six joints cannot make the pose's motions (q1 = q3 = q5 = 0 among them), although the
     arm's own rows keep full rank; the check names it."""
-    from phforce.errors import CheckFailed
-    from phforce.workspace import check_workspace, scan_workspace
+    from phforce.core.errors import CheckFailed
+    from phforce.reference.workspace import check_workspace, scan_workspace
 
     shipped = scan_workspace(load_spec("panda"), samples=200)
     assert shipped.cond_J_max < 50 and shipped.algorithmic_ratio_max < 5
@@ -198,8 +198,8 @@ def test_workspace_scan_tells_algorithmic_singularities_apart(tmp_path):
 
 
 def test_self_motion_candidates_are_compared_on_the_same_workspace(tmp_path):
-    from phforce.cli import main
-    from phforce.workspace import self_motion_candidates
+    from phforce.apps.cli import main
+    from phforce.reference.workspace import self_motion_candidates
 
     rows = self_motion_candidates(load_spec("panda"), samples=60)
     names = [n for n, _ in rows]

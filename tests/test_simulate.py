@@ -6,8 +6,8 @@ import json
 
 import numpy as np
 
-from phforce.cli import main
-from phforce.simulate import run
+from phforce.apps.cli import main
+from phforce.sim.simulate import run
 from tests.conftest import copy_spec
 
 

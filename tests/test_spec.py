@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from phforce.errors import SpecError
-from phforce.spec import ROBOTS_DIR, check_against_urdf, load_spec
+from phforce.core.errors import SpecError
+from phforce.core.spec import ROBOTS_DIR, check_against_urdf, load_spec
 
 SHIPPED = ROBOTS_DIR / "planar_elbow"
 
@@ -65,7 +65,15 @@ def test_cli_bad_spec_one_line_exit_2(case, tmp_path):
     edit, field = CASES[case]
     path = write_variant(tmp_path, edit)
     proc = subprocess.run(
-        [sys.executable, "-m", "phforce.cli", "derive", str(path), "--out", str(tmp_path / "out")],
+        [
+            sys.executable,
+            "-m",
+            "phforce.apps.cli",
+            "derive",
+            str(path),
+            "--out",
+            str(tmp_path / "out"),
+        ],
         capture_output=True,
         text=True,
     )
@@ -135,7 +143,15 @@ def test_derive_refuses_a_task_singular_everywhere(tmp_path):
         )
     )
     proc = subprocess.run(
-        [sys.executable, "-m", "phforce.cli", "derive", str(path), "--out", str(tmp_path / "out")],
+        [
+            sys.executable,
+            "-m",
+            "phforce.apps.cli",
+            "derive",
+            str(path),
+            "--out",
+            str(tmp_path / "out"),
+        ],
         capture_output=True,
         text=True,
     )
@@ -170,10 +186,10 @@ def test_ks_weights_reach_the_compiled_law(tmp_path):
     """The per-group springs in the C law equal the reference's (kernels path, ur5)."""
     import numpy as np
 
-    from phforce.binding import CController
+    from phforce.binding.controller import CController
     from phforce.codegen.build import compile_shared
-    from phforce.paths import generated_dir
-    from phforce.reference import Reference
+    from phforce.core.paths import generated_dir
+    from phforce.reference.model import Reference
 
     spec = load_spec("ur5")
     lib = compile_shared(generated_dir() / "ur5", tmp_path / "libur5.so")

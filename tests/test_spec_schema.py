@@ -1,5 +1,5 @@
-"""The spec schema's one source (phforce/spec_schema.py): the loader checks keys against it, and
-docs/spec.md's key table and docs/spec.schema.json are rendered from it and committed."""
+"""The spec schema's one source (phforce/core/spec_schema.py): the loader checks keys against it,
+and docs/spec.md's key table and docs/spec.schema.json are rendered from it and committed."""
 
 from __future__ import annotations
 
@@ -7,14 +7,14 @@ import tomllib
 
 import pytest
 
-from phforce import spec as spec_module
-from phforce import spec_schema
-from phforce.errors import SpecError
-from phforce.paths import REPO_ROOT
-from phforce.spec import ROBOTS_DIR, load_spec
+from phforce.core import spec as spec_module
+from phforce.core import spec_schema
+from phforce.core.errors import SpecError
+from phforce.core.paths import REPO_ROOT
+from phforce.core.spec import ROBOTS_DIR, load_spec
 
 jsonschema = pytest.importorskip("jsonschema")
-UPDATE = "python -m phforce.spec_schema"
+UPDATE = "python -m phforce.core.spec_schema"
 
 
 def test_the_loader_checks_keys_against_the_schema():

@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 
 from phforce.codegen.build import compile_shared
-from phforce.errors import PhforceError, SpecError
-from phforce.export import plant_xml
-from phforce.metrics import run_metrics, simulate_law
-from phforce.paths import generated_dir
-from phforce.plant import Plant, so3_left_jacobian
-from phforce.reference import Reference, target_configuration
-from phforce.spec import load_spec
+from phforce.core.errors import PhforceError, SpecError
+from phforce.core.paths import generated_dir
+from phforce.core.spec import load_spec
+from phforce.reference.model import Reference, target_configuration
+from phforce.sim.export import plant_xml
+from phforce.sim.metrics import run_metrics, simulate_law
+from phforce.sim.plant import Plant, so3_left_jacobian
 
 ROBOT = "ur5_surface"
 ROBOT_DIR = Path(__file__).resolve().parents[1] / "phforce" / "robots" / ROBOT

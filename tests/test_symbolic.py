@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import sympy as sp
 
+from phforce.core.spec import load_spec
 from phforce.derive import symbolic as sym
-from phforce.spec import load_spec
 
 REQUIRED = ("cskew_skew", "TT_equals_A", "KE_equals_half_pi_sq", "symQ_block_diag")
 Q_TEST = [(0.0, 0.0), (0.3, 1.6), (-0.6, 0.9), (1.4, 2.3), (2.1, -1.2), (-2.9, 3.0)]

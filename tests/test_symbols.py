@@ -26,7 +26,7 @@ from phforce.codegen.build import (
     compiler,
     exported_symbols,
 )
-from phforce.paths import PACKAGE_DIR, generated_dir, runtime_dir
+from phforce.core.paths import PACKAGE_DIR, generated_dir, runtime_dir
 
 #: Never allowed: allocation, I/O, process control.
 FORBIDDEN = {
@@ -117,7 +117,9 @@ def public_api() -> set[str]:
 
 def binding_calls() -> set[str]:
     """The runtime functions the Python binding calls by name (``lib.phf_*``)."""
-    text = "".join((PACKAGE_DIR / f).read_text() for f in ("binding.py", "kernels.py"))
+    text = "".join(
+        (PACKAGE_DIR / f).read_text() for f in ("binding/controller.py", "binding/kernels.py")
+    )
     return set(re.findall(r"\b(?:lib|L)\.(phf_\w+)", text))
 
 

@@ -14,16 +14,16 @@ from helpers import assert_task_derivatives_match_finite_differences
 from rich.console import Console
 from test_tasks import _k0, _kda, arm3_spec_text, arm3_urdf, write
 
-from phforce import proofcheck as pc
+from phforce.check import proofcheck as pc
+from phforce.check.verify import VerifyOptions, run_verify
+from phforce.core.errors import PhforceError, SpecError
+from phforce.core.spec import check_against_urdf, load_spec
 from phforce.derive.general import derive_kernels
-from phforce.errors import PhforceError, SpecError
-from phforce.metrics import run_metrics
-from phforce.plant import Plant, environment_kind
-from phforce.reference import Reference
-from phforce.reference_batch import reference_batch
-from phforce.simulate import run
-from phforce.spec import check_against_urdf, load_spec
-from phforce.verify import VerifyOptions, run_verify
+from phforce.reference.batch import reference_batch
+from phforce.reference.model import Reference
+from phforce.sim.metrics import run_metrics
+from phforce.sim.plant import Plant, environment_kind
+from phforce.sim.simulate import run
 
 ANCHOR = (0.1, 0.05, 0.0)
 #: (radius, angle, height) of the tool at the arm3 spec's seed about ANCHOR's z axis

@@ -13,6 +13,8 @@ import pinocchio as pin
 import pytest
 from helpers import assert_task_derivatives_match_finite_differences
 
+from phforce.core.errors import SpecError
+from phforce.core.spec import ROBOTS_DIR, check_against_urdf, load_spec
 from phforce.derive.general import derive_kernels
 from phforce.derive.model import build_rigid_body_model
 from phforce.derive.task import (
@@ -21,9 +23,7 @@ from phforce.derive.task import (
     rotation_vector,
     so3_left_jacobian_inverse,
 )
-from phforce.errors import SpecError
-from phforce.reference import SERIES_ANGLE, Reference, so3_jl_inv, so3_log
-from phforce.spec import ROBOTS_DIR, check_against_urdf, load_spec
+from phforce.reference.model import SERIES_ANGLE, Reference, so3_jl_inv, so3_log
 
 HERE = Path(__file__).resolve().parent
 UR5_SPEC = HERE / "specs" / "ur5_pose.toml"
@@ -395,9 +395,9 @@ def test_docs_task_table_is_generated():
 
 def test_unknown_task_kind_fails_loudly_everywhere():
     from phforce import tasks
+    from phforce.core.spec import TaskSpec
     from phforce.derive.task import natural_coordinates, natural_jacobian
-    from phforce.plant import environment_kind, natural_task_coordinates
-    from phforce.spec import TaskSpec
+    from phforce.sim.plant import environment_kind, natural_task_coordinates
 
     with pytest.raises(SpecError) as info:
         tasks.get("helix")
@@ -420,7 +420,7 @@ def test_unknown_task_kind_fails_loudly_everywhere():
 
 def test_every_kind_declares_its_coordinates_and_keys():
     from phforce import tasks
-    from phforce.spec import _SCHEMA
+    from phforce.core.spec import _SCHEMA
 
     assert {"polar", "spherical", "cartesian", "pose"} <= set(tasks.kinds())
     for name in tasks.kinds():
@@ -435,8 +435,8 @@ def test_the_spec_loader_builds_no_casadi_expression():
     import sys
 
     code = (
-        "import sys, phforce, phforce.spec, phforce.reference, phforce.tasks\n"
-        "phforce.spec.load_spec('ur5')\n"
+        "import sys, phforce, phforce.core.spec, phforce.reference.model, phforce.tasks\n"
+        "phforce.core.spec.load_spec('ur5')\n"
         "assert 'casadi' not in sys.modules, 'casadi imported'\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)

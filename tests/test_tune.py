@@ -10,8 +10,8 @@ import sys
 
 import pytest
 
-from phforce.spec import ROBOTS_DIR, Gains, load_spec
-from phforce.tune import MARGIN_TARGET, Trial, _set_key, tune, with_gains
+from phforce.apps.tune import MARGIN_TARGET, Trial, _set_key, tune, with_gains
+from phforce.core.spec import ROBOTS_DIR, Gains, load_spec
 
 
 def test_set_key_keeps_comments_and_other_tables():
@@ -37,7 +37,7 @@ def test_with_gains_keeps_the_physics_step_a_divisor():
 
 @pytest.fixture(scope="module")
 def planar_lib(tmp_path_factory):
-    from phforce.pipeline import cached_build
+    from phforce.toolchain.pipeline import cached_build
 
     spec = load_spec("planar_elbow")
     return spec, cached_build(spec, tmp_path_factory.mktemp("tune")).library
@@ -62,8 +62,8 @@ def test_cli_tune_writes_the_spec(tmp_path):
     text = (ROBOTS_DIR / "planar_elbow" / "planar_elbow.toml").read_text()
     path.write_text(text.replace("kf = 25.0", "kf = 20.0"))
     proc = subprocess.run(
-        [sys.executable, "-m", "phforce.cli", "tune", str(path), "--period", "0.004", "--write",
-         "--max-steps", "0",
+        [sys.executable, "-m", "phforce.apps.cli", "tune", str(path), "--period", "0.004",
+         "--write", "--max-steps", "0",
          "--json", str(tmp_path / "t.json"), "--out", str(tmp_path / "build")],
         capture_output=True, text=True,
     )  # fmt: skip
@@ -77,7 +77,7 @@ def test_cli_tune_writes_the_spec(tmp_path):
 
 
 def test_rotation_move_and_ks_literal():
-    from phforce.tune import _soften_rotations, ks_literal
+    from phforce.apps.tune import _soften_rotations, ks_literal
 
     g = Gains(25.0, 500.0, 0.05, 25.0)
     free = ("x", "y", "rx", "ry", "rz")

@@ -9,11 +9,11 @@ from pathlib import Path
 import pytest
 from rich.console import Console
 
-from phforce.discrete import decreasing, simulate_storage
-from phforce.metrics import run_metrics
-from phforce.pipeline import cached_build
-from phforce.simulate import run
-from phforce.spec import load_spec
+from phforce.check.discrete import decreasing, simulate_storage
+from phforce.core.spec import load_spec
+from phforce.sim.metrics import run_metrics
+from phforce.sim.simulate import run
+from phforce.toolchain.pipeline import cached_build
 
 SPECS = Path(__file__).resolve().parent / "specs"
 ARMS = ["jaco2_4ms", "ur5_4ms"]

@@ -1,6 +1,7 @@
-"""Model numbers of the URDF (phforce/model_urdf.py, validate): non-finite or unphysical masses,
-inertias, origins and axes are refused with one SpecError naming the link or joint; unit-free
-axes, omitted origins and massless tool links are accepted. Comparisons treat NaN as failure."""
+"""Model numbers of the URDF (phforce/core/model_urdf.py, validate): non-finite or unphysical
+masses, inertias, origins and axes are refused with one SpecError naming the link or joint;
+unit-free axes, omitted origins and massless tool links are accepted. Comparisons treat NaN as
+failure."""
 
 from __future__ import annotations
 
@@ -12,9 +13,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from phforce import model_urdf
-from phforce.errors import ModelMismatchError, SpecError
-from phforce.spec import ROBOTS_DIR, load_spec
+from phforce.core import model_urdf
+from phforce.core.errors import ModelMismatchError, SpecError
+from phforce.core.spec import ROBOTS_DIR, load_spec
 
 SHIPPED = ROBOTS_DIR / "planar_elbow"
 LINK1_INERTIA = 'ixx="0.0025" ixy="0" ixz="0" iyy="0.0350417" iyz="0" izz="0.0350417"'
@@ -191,7 +192,7 @@ def test_crosscheck_fails_on_nan(monkeypatch):
 
 
 def test_model_consistency_keeps_a_nan_error(monkeypatch):
-    from phforce import plant as plant_mod
+    from phforce.sim import plant as plant_mod
 
     spec = load_spec("planar_elbow")
     plant = plant_mod.Plant(spec, check=False)

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 from helpers import variant_libraries
 
-from phforce import proofcheck as pc
-from phforce import reference_batch as rb
-from phforce.binding import CController
-from phforce.cli import main
+from phforce.apps.cli import main
+from phforce.binding.controller import CController
+from phforce.check import proofcheck as pc
+from phforce.core.spec import load_spec, shipped_robots
 from phforce.derive.law import derive
-from phforce.reference import Reference
-from phforce.spec import load_spec, shipped_robots
+from phforce.reference import batch as rb
+from phforce.reference.model import Reference
 
 SHAPE_CHECKS = (
     "T_symmetric",
@@ -205,7 +205,7 @@ def test_symbolic_results_enter_the_verdict(spec, lib, monkeypatch, tmp_path):
     from rich.console import Console
 
     import phforce.derive.symbolic as sym
-    from phforce.verify import VerifyOptions, run_verify
+    from phforce.check.verify import VerifyOptions, run_verify
 
     def fake(**_kw):
         return [

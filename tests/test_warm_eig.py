@@ -15,12 +15,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from phforce.binding import CController
+from phforce.binding.controller import CController
 from phforce.codegen.build import compile_shared
-from phforce.paths import generated_dir
-from phforce.plant import Plant, simulate
-from phforce.reference import Reference, target_configuration
-from phforce.spec import load_spec
+from phforce.core.paths import generated_dir
+from phforce.core.spec import load_spec
+from phforce.reference.model import Reference, target_configuration
+from phforce.sim.plant import Plant, simulate
 
 DURATION_S = 1.0
 REL_TOL = 1e-12

@@ -1,4 +1,5 @@
-"""Singularity scan of the declared joint regions (phforce.workspace) and `phforce workspace`."""
+"""Singularity scan of the declared joint regions (phforce.reference.workspace) and `phforce
+workspace`."""
 
 from __future__ import annotations
 
@@ -8,10 +9,10 @@ import json
 import numpy as np
 import pytest
 
-from phforce.cli import main
-from phforce.errors import CheckFailed
-from phforce.spec import load_spec
-from phforce.workspace import check_workspace, sample_workspace, scan_workspace
+from phforce.apps.cli import main
+from phforce.core.errors import CheckFailed
+from phforce.core.spec import load_spec
+from phforce.reference.workspace import check_workspace, sample_workspace, scan_workspace
 
 
 @pytest.mark.parametrize("robot", ["ur5", "jaco2"])

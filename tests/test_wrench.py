@@ -1,6 +1,6 @@
 """The wrist force/torque sensor path: phf_wrench_force and phf_step_wrench (runtime/src/wrench.c)
 against the NumPy + Pinocchio reference (Reference.wrench_force), and against the MuJoCo plant's
-own force f (phforce/plant.py: the same sign, f = dV/dr at rest)."""
+own force f (phforce/sim/plant.py: the same sign, f = dV/dr at rest)."""
 
 from __future__ import annotations
 
@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 from helpers import run_runtime_c_test
 
-from phforce.binding import CController
-from phforce.errors import PhforceError
-from phforce.paths import generated_dir
-from phforce.pipeline import cached_compile
-from phforce.plant import Plant
-from phforce.reference import Reference
-from phforce.spec import load_spec
+from phforce.binding.controller import CController
+from phforce.core.errors import PhforceError
+from phforce.core.paths import generated_dir
+from phforce.core.spec import load_spec
+from phforce.reference.model import Reference
+from phforce.sim.plant import Plant
+from phforce.toolchain.pipeline import cached_compile
 
 ROBOTS = ("planar_elbow", "ur5", "jaco2")
 
@@ -192,9 +192,9 @@ def run_with_tool(lib: Path, compensate: bool, duration_s: float = 4.0) -> np.nd
     (with the shipped kf = 25 and the 80 Hz secant even 10 g diverges into the torque bound):
     kf = 0, ksigma = 100 and fdot = k rdot (Broyden with S fixed at the spring's k, gamma
     1e-6), measured to converge within 1 % in under 3 s."""
-    from phforce.estimators import EstimatorConfig
-    from phforce.plant import simulate
-    from phforce.reference import target_configuration
+    from phforce.reference.estimators import EstimatorConfig
+    from phforce.reference.model import target_configuration
+    from phforce.sim.plant import simulate
 
     spec = load_spec("ur5")
     env = spec.environment

@@ -52,8 +52,8 @@ include $(DERIVED)/spec.mk
 endif
 GEN        := $(DERIVED)/generated/$(ROBOT)
 $(DERIVED)/spec.mk: $(if $(MAKE_RESTARTS),,FORCE)
-	$(PYTHON) -m phforce.cli derive $(SPEC) --out $(DERIVED) --reuse
-	@$(PYTHON) -c "import json, pathlib, sys; from phforce.spec import load_spec; \
+	$(PYTHON) -m phforce.apps.cli derive $(SPEC) --out $(DERIVED) --reuse
+	@$(PYTHON) -c "import json, pathlib, sys; from phforce.core.spec import load_spec; \
 	  gen = pathlib.Path(sys.argv[2], 'generated', load_spec(sys.argv[1]).name); \
 	  print('override ROBOT :=', json.loads((gen / 'manifest.json').read_text())['robot'])" \
 	  $(SPEC) $(DERIVED) > $@.new
@@ -111,11 +111,11 @@ $(BUILD)/rt_loop: main.c $(BUILD)/libphforce_$(ROBOT).a
 	  -DPHF_ROBOT_MODEL_H='"$(ROBOT)_model.h"' -DPHF_ROBOT_MODEL_FN=$(ROBOT)_model \
 	  main.c $(BUILD)/libphforce_$(ROBOT).a $(MUJOCO_LIB) -Wl,-rpath,$(MUJOCO_DIR) -lm -o $@
 
-# python -m phforce.export is `phforce export-plant`; the plant has simulation-only keys of the
+# python -m phforce.sim.export is `phforce export-plant`; the plant has simulation-only keys of the
 # spec that the generated C does not depend on, hence the spec file as a prerequisite
 $(PLANT): $(GEN)/manifest.json $(wildcard $(SPEC))
 	mkdir -p $(BUILD)
-	$(PYTHON) -m phforce.export $(if $(SPEC),$(SPEC),$(ROBOT)) $@
+	$(PYTHON) -m phforce.sim.export $(if $(SPEC),$(SPEC),$(ROBOT)) $@
 
 run: all
 	$(BUILD)/rt_loop $(PLANT) --duration $(DURATION) $(if $(PERIOD),--period $(PERIOD)) $(RUN_ARGS)

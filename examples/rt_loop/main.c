@@ -9,7 +9,7 @@
  * gravity, the force sensor and, for the chain tasks, the elastic chain (a spatial tendon), with
  * <custom><numeric> fields for what the plant applies at run time (phf_force_offset, phf_q0,
  * phf_push, phf_period; phf_dims for the chain; phf_spring, phf_axes, phf_origin for the axis
- * springs of the 6-DOF arms; see phforce/export.py). The plant here mirrors phforce/plant.py step
+ * springs of the 6-DOF arms; see phforce/sim/export.py). The plant here mirrors phforce/sim/plant.py step
  * by step. Two environments:
  *   chain (a tendon phf_chain in the model; planar_elbow): MuJoCo applies it, r = the distance
  *     from phf_anchor to phf_tool over the axes phf_dims;
@@ -173,7 +173,7 @@ static void plant_step(plant *p, const double *tau, int substeps) {
     refresh(p);
 }
 
-/* measured force along r: u_r' R_site s (eqs 12-13), as phforce/plant.py */
+/* measured force along r: u_r' R_site s (eqs 12-13), as phforce/sim/plant.py */
 static double tension(const plant *p) {
     double u[3], fw[3];
     const double *s = p->d->sensordata + p->sensor_adr;

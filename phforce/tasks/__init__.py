@@ -7,21 +7,25 @@ A kind holds everything phforce knows about its task coordinates, in one place:
 * the ``[task]`` keys it reads and their validation (:meth:`TaskKind.parse`; the spec's key check
   takes the union of every kind's keys, and a key of another kind is refused by name);
 * its CasADi chart (:meth:`casadi_coordinates`, :meth:`casadi_jacobian`), used by derive/task.py;
-* its NumPy chart (:meth:`reference_chart`, with exact J and dJ/dq), used by phforce/reference.py,
-  an implementation of its own: the reference stays independent of CasADi;
-* its vectorised batch form (:meth:`batch_chart`, phforce/proofcheck.py) when it has one;
+* its NumPy chart (:meth:`reference_chart`, with exact J and dJ/dq), used by
+  phforce/reference/model.py, an implementation of its own: the reference stays independent of
+  CasADi;
+* its vectorised batch form (:meth:`batch_chart`, phforce/check/proofcheck.py) when it has one;
 * what the MuJoCo plant needs (:meth:`measure`, :meth:`environment`, :meth:`chain_length` or
-  :meth:`spring_length`), used by phforce/plant.py;
+  :meth:`spring_length`), used by phforce/sim/plant.py;
 * whether ``phforce export-plant`` (and so examples/rt_loop and benchmarks/bench_rt_loop.py)
-  carries its plant (:attr:`exports_c`; phforce/export.py asks :meth:`chain_dims`).
+  carries its plant (:attr:`exports_c`; phforce/sim/export.py asks :meth:`chain_dims`).
 
 Where the CasADi chart lives: in the kind's module, with ``import casadi`` inside the methods
-derive/task.py calls. The registry is read by the spec loader (phforce/spec.py), which derive/
+derive/task.py calls. The registry is read by the spec loader (phforce/core/spec.py), which derive/
 itself imports; a registry under derive/ would make the bottom layer (spec) import the layer
 above it. With the lazy import, ``import phforce`` (and the spec loader, the reference, the
 plant) builds no symbolic expression and needs no CasADi; the charts' shared CasADi helpers (the
 rotation vector, the SO(3) left Jacobian) stay in derive/task.py and are imported from there
-inside the methods.
+inside the methods. The NumPy chart and the environment import the reference's and the plant's
+helpers the same way: this package sits in the bottom layer with :mod:`phforce.core`, and its
+functions are the one place that reaches up into derive/, the reference and the plant
+(tests/test_layers.py holds the layers and this exception).
 
 Every consumer asks :func:`get` for the kind (``get`` raises a SpecError on ``task.type`` naming
 the known kinds), and a method a kind does not support raises PhforceError naming the kind: an

@@ -9,13 +9,13 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from phforce.errors import PhforceError, SpecError, cut
+from phforce.core.errors import PhforceError, SpecError, cut
 
 if TYPE_CHECKING:
     import casadi as cs
 
-    from phforce.reference import Reference
-    from phforce.spec import RobotSpec, TaskSpec
+    from phforce.core.spec import RobotSpec, TaskSpec
+    from phforce.reference.model import Reference
 
 #: Planes of the task frame (``[task] plane``): the two axes spanning each, right-handed (the
 #: third axis of the frame is their normal, ``NORMALS``).
@@ -156,7 +156,8 @@ class TaskKind:
         chart = cs.jacobian(self.casadi_coordinates(task, p, None), p)
         return cs.substitute(chart, p, tool) @ velocity_jacobian[:3, :]
 
-    # --- NumPy (phforce/reference.py; independent of CasADi) ---------------------------------
+    # --- NumPy (phforce/reference/model.py; independent of CasADi)
+    # ---------------------------------
     def reference_chart(self, ref: Reference, q: np.ndarray) -> Chart:
         """x, J and dJ/dq_j of the natural coordinates at q (Pinocchio kinematics from ``ref``)."""
         raise PhforceError(f"task type '{self.name}' has no NumPy chart")
@@ -167,7 +168,7 @@ class TaskKind:
         :attr:`vectorised`."""
         raise PhforceError(f"task type '{self.name}' has no vectorised chart")
 
-    # --- MuJoCo plant (phforce/plant.py) -----------------------------------------------------
+    # --- MuJoCo plant (phforce/sim/plant.py) -----------------------------------------------------
     def measure(self, task: TaskSpec, pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
         """The natural coordinates of a tool pose measured in the plant (task frame)."""
         raise PhforceError(f"the plant has no task coordinates for task type '{self.name}'")

@@ -6,14 +6,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from phforce.errors import SpecError
+from phforce.core.errors import SpecError
 from phforce.tasks.base import AXES, Chart, TaskKind, axis_length, register, shown
 
 if TYPE_CHECKING:
     import casadi as cs
 
-    from phforce.reference import Reference
-    from phforce.spec import RobotSpec, TaskSpec
+    from phforce.core.spec import RobotSpec, TaskSpec
+    from phforce.reference.model import Reference
 
 
 @register
@@ -59,7 +59,7 @@ class Cartesian(TaskKind):
 
     def reference_chart(self, ref: Reference, q: np.ndarray) -> Chart:
         """x = e[axes] via jets (reference.Jet)."""
-        from phforce.reference import Jet
+        from phforce.reference.model import Jet
 
         e, je, hess = ref.tool_kinematics(q)
         hs = [Jet.inputs(e)[AXES[a]] for a in ref.spec.task.coordinates]

@@ -19,8 +19,8 @@ from phforce.tasks.base import (
 if TYPE_CHECKING:
     import casadi as cs
 
-    from phforce.reference import Reference
-    from phforce.spec import RobotSpec, TaskSpec
+    from phforce.core.spec import RobotSpec, TaskSpec
+    from phforce.reference.model import Reference
 
 
 def _chart_arrays(task: TaskSpec, e: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

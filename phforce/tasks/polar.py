@@ -13,8 +13,8 @@ from phforce.tasks.base import PLANES, Chart, TaskKind, parse_plane_and_anchor, 
 if TYPE_CHECKING:
     import casadi as cs
 
-    from phforce.reference import Reference
-    from phforce.spec import RobotSpec, TaskSpec
+    from phforce.core.spec import RobotSpec, TaskSpec
+    from phforce.reference.model import Reference
 
 
 @register

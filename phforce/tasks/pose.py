@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from phforce.errors import SpecError
+from phforce.core.errors import SpecError
 from phforce.tasks.base import (
     Chart,
     TaskKind,
@@ -21,8 +21,8 @@ from phforce.tasks.base import (
 if TYPE_CHECKING:
     import casadi as cs
 
-    from phforce.reference import Reference
-    from phforce.spec import RobotSpec, TaskSpec
+    from phforce.core.spec import RobotSpec, TaskSpec
+    from phforce.reference.model import Reference
 
 
 @register
@@ -94,7 +94,7 @@ class Pose(TaskKind):
     def reference_chart(self, ref: Reference, q: np.ndarray) -> Chart:
         """x = [e; phi], phi = log(R_ref' R): phi' = Jl^-1(phi) R_ref' jw qdot, with the exact
         derivative of Jl^-1 (reference.so3_log, so3_jl_inv)."""
-        from phforce.reference import skew, so3_jl_inv, so3_log
+        from phforce.reference.model import skew, so3_jl_inv, so3_log
 
         k = ref.kinematics(q)
         n = ref.n
@@ -117,7 +117,7 @@ class Pose(TaskKind):
     def batch_chart(self, ref: Reference, raw: dict[str, np.ndarray]) -> Chart:
         """x = [e; phi], phi = log(R_ref' R), phi' = Jl^-1(phi) R_ref' jw qdot, and dJ (the
         formulas and series branches of reference.so3_log / so3_jl_inv, on arrays)."""
-        from phforce import reference as refmod
+        from phforce.reference import model as refmod
 
         small = float(getattr(refmod, "SERIES_ANGLE", 0.05))
         r_ref = np.asarray(ref.r_ref)
@@ -170,7 +170,7 @@ class Pose(TaskKind):
     def measure(self, task: TaskSpec, pos: np.ndarray, rot: np.ndarray) -> np.ndarray:
         """(pos, the rotation vector of R_ref' rot), the latter from MuJoCo's quaternion
         (plant.rotation_vector)."""
-        from phforce.plant import rotation_vector
+        from phforce.sim.plant import rotation_vector
 
         r_ref = np.array(rpy_matrix(task.reference_rpy))
         return np.concatenate([pos, rotation_vector(r_ref.T @ rot)])

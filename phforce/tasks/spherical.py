@@ -12,8 +12,8 @@ from phforce.tasks.base import Chart, TaskKind, parse_anchor, register
 if TYPE_CHECKING:
     import casadi as cs
 
-    from phforce.reference import Reference
-    from phforce.spec import RobotSpec, TaskSpec
+    from phforce.core.spec import RobotSpec, TaskSpec
+    from phforce.reference.model import Reference
 
 
 @register
@@ -46,7 +46,7 @@ class Spherical(TaskKind):
 
     def reference_chart(self, ref: Reference, q: np.ndarray) -> Chart:
         """x = h(e) via second-order jets of h (reference.Jet)."""
-        from phforce.reference import Jet
+        from phforce.reference.model import Jet
 
         e, je, hess = ref.tool_kinematics(q)
         anchor = np.array(ref.spec.task.anchor)

@@ -100,7 +100,7 @@ typedef int (*phf_casadi_fn)(const double **arg, double **res, phf_int *iw, doub
  * Force-rate estimator types (Appendix C; the functions are declared in "Force-rate
  * estimators" below). The kind and the defaults come before the records, which use them.
  */
-/** Which estimator (phforce/estimator_kinds.py: the same names, values and defaults). */
+/** Which estimator (phforce/core/estimator_kinds.py: the same names, values and defaults). */
 typedef enum {
     PHF_EST_SECANT = 0,   /**< eq 46: (f - f_prev) / dt through a first-order low-pass */
     PHF_EST_BROYDEN = 1,  /**< eq 47: rank-one stiffness update, fdot = S rdot */
@@ -117,8 +117,8 @@ typedef enum {
 #define PHF_DEFAULT_FDOT_K_ETA 0.05
 #define PHF_DEFAULT_FDOT_W_REG 3e-3
 
-/* BEGIN RECORDS: generated from phforce/records.py by `python -m phforce.records`;
- * do not edit by hand. */
+/* BEGIN RECORDS: generated from phforce/core/records.py by
+ * `python -m phforce.core.records`; do not edit by hand. */
 
 /**
  * Safety limits applied inside phf_step() (see "Safety" above). The generated model carries the
@@ -241,7 +241,7 @@ typedef struct {
 
 /**
  * What the sensor carries beyond its measuring plane (the tool), in the sensor frame, and its bias:
- * set once with phf_set_payload() (phforce.payload identifies them from static poses).
+ * set once with phf_set_payload() (phforce.reference.payload identifies them from static poses).
  */
 typedef struct {
     double mass;           /**< payload mass, kg (>= 0) */
@@ -481,7 +481,7 @@ PHF_API int phf_step(phf_controller *c, const double *q, const double *qdot, con
  * sensor frame: the environment's reaction, plus the tool's weight (and inertia), plus a bias.
  * phf_wrench_force() compensates the bias and the payload's weight and maps the wrench to the
  * force f conjugate to the constrained task coordinates r (eqs 12-13), with the sign of the
- * MuJoCo plant's f (phforce/plant.py): at rest f = dV/dr, the force the arm applies to the
+ * MuJoCo plant's f (phforce/sim/plant.py): at rest f = dV/dr, the force the arm applies to the
  * environment (f = +k (r - L0) for a stretched spring).
  * ------------------------------------------------------------------------------------------- */
 
@@ -635,7 +635,7 @@ PHF_API int phf_estimator_update(phf_estimator *e, const double *f, const double
  * Layout of the records above as this runtime was compiled (runtime/src/layout.c): one entry
  * per record (field NULL, size = its sizeof) followed by one per field (its offsetof and sizeof),
  * in the order of PHF_RECORD_FIELDS and PHF_KERNELS_RECORD_FIELDS. A binding that mirrors the
- * records (phforce/binding.py) compares it with its own layout before it reads any of them.
+ * records (phforce/binding/controller.py) compares it with its own layout before it reads any of them.
  */
 typedef struct {
     const char *record; /**< the struct's name, e.g. "phf_limits" */

@@ -46,8 +46,8 @@ extern "C" {
                                    model's tolerance (or not finite) */
 #define PHF_KERNELS_EARG 5    /**< a required argument is NULL */
 
-/* BEGIN RECORDS: generated from phforce/records.py by `python -m phforce.records`;
- * do not edit by hand. */
+/* BEGIN RECORDS: generated from phforce/core/records.py by
+ * `python -m phforce.core.records`; do not edit by hand. */
 
 /** A kernels-path robot: filled by generated code; read-only. */
 typedef struct {

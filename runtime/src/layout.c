@@ -2,7 +2,7 @@
  * phf_record_layout(): the size of every record of phforce.h and phforce_kernels.h and the
  * offset and size of each of its fields, as this translation unit's compiler laid them out. The
  * list of records and fields is the headers' PHF_RECORD_FIELDS and PHF_KERNELS_RECORD_FIELDS
- * (generated from phforce/records.py with the typedefs), so the table follows the typedefs.
+ * (generated from phforce/core/records.py with the typedefs), so the table follows the typedefs.
  */
 #include "phforce.h"
 #include "phforce_kernels.h"

@@ -6,7 +6,7 @@
   changes: visual, collision, material, gazebo and transmission elements removed; MuJoCo
   compiler block added (fusestatic=false, balanceinertia=false);
   continuous joints made revolute with their upstream limits: j2s6s200_joint_1, j2s6s200_joint_4, j2s6s200_joint_6
-  kinematic and inertial values are unchanged. Regenerate: python -m phforce.urdf_vendor
+  kinematic and inertial values are unchanged. Regenerate: python -m phforce.core.urdf_vendor
 -->
 <robot name="kinova">
   <mujoco>

@@ -6,7 +6,7 @@
   changes: visual, collision, material, gazebo and transmission elements removed; MuJoCo
   compiler block added (fusestatic=false, balanceinertia=false);
   a massless tool link 'panda_tool' added at the origin of 'panda_link8';
-  kinematic and inertial values are unchanged. Regenerate: python -m phforce.urdf_vendor
+  kinematic and inertial values are unchanged. Regenerate: python -m phforce.core.urdf_vendor
 -->
 <robot name="panda">
   <mujoco>

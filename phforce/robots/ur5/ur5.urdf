@@ -5,7 +5,7 @@
   license: BSD (ur_description); example-robot-data BSD-3-Clause
   changes: visual, collision, material, gazebo and transmission elements removed; MuJoCo
   compiler block added (fusestatic=false, balanceinertia=false);
-  kinematic and inertial values are unchanged. Regenerate: python -m phforce.urdf_vendor
+  kinematic and inertial values are unchanged. Regenerate: python -m phforce.core.urdf_vendor
 -->
 <robot name="ur5">
   <mujoco>
