@@ -205,7 +205,7 @@ def test_gravity_compensated_run_loses_energy(arm):
 def test_push_is_added_to_the_spring_wrench():
     spec = load_spec("ur5")
     sim = dataclasses.replace(spec.simulation, push_time_s=0.002, push_duration_s=0.002)
-    p = Plant(dataclasses.replace(spec, simulation=sim), force_offset=np.zeros(1))
+    p = Plant(spec.with_scenario(simulation=sim), force_offset=np.zeros(1))
     p.reset(np.array(spec.q_seed))
     k, l0 = spec.environment.stiffness, spec.environment.rest_length
     seen = []

@@ -24,7 +24,7 @@ from phforce.sim.metrics import run_metrics, simulate_law
 def ur5():
     spec = load_spec("ur5")
     sim = dataclasses.replace(spec.simulation, duration_s=7.0, push_time_s=1.0)
-    return dataclasses.replace(spec, simulation=sim)
+    return spec.with_scenario(simulation=sim)
 
 
 @pytest.fixture(scope="module")

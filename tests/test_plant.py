@@ -176,7 +176,7 @@ def test_step_applies_offset_every_substep(spec):
 
 def test_push_only_inside_its_window(spec):
     sim = dataclasses.replace(spec.simulation, push_time_s=0.02, push_duration_s=0.01)
-    short = dataclasses.replace(spec, simulation=sim)
+    short = spec.with_scenario(simulation=sim)
     pushed = Plant(short, force_offset=np.zeros(1))
     calm = Plant(short, force_offset=np.zeros(1), push=False)
     assert pushed.push_window == pytest.approx((0.02, 0.03))

@@ -185,7 +185,7 @@ def _monitored_run(spec, lib, q0, push: bool) -> tuple[object, list[float]]:
     sim = dataclasses.replace(
         spec.simulation, push_time_s=0.5 if push else 0.0, push_duration_s=0.05 if push else 0.0
     )
-    plant = Plant(dataclasses.replace(spec, simulation=sim))
+    plant = Plant(spec.with_scenario(simulation=sim))
     c = CController(lib, spec.name, "robust")
     mon = c.monitor()
     mon.config.d_hat[0] = spec.simulation.force_offset[0]  # known in simulation

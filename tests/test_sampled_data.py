@@ -18,7 +18,9 @@ from phforce.toolchain.pipeline import build_robot
 @pytest.fixture(scope="module")
 def light(spec, tmp_path_factory):
     sim = dataclasses.replace(spec.simulation, duration_s=6.0, push_time_s=0.0, push_duration_s=0.0)
-    variant = dataclasses.replace(spec, damping=((0.5, 0.0), (0.0, 0.5)), simulation=sim)
+    variant = dataclasses.replace(spec, damping=((0.5, 0.0), (0.0, 0.5))).with_scenario(
+        simulation=sim
+    )
     build = build_robot(variant, tmp_path_factory.mktemp("light"))
     return variant, build.library
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import shutil
 import subprocess
@@ -11,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from phforce.core.errors import SpecError
-from phforce.core.spec import ROBOTS_DIR, check_against_urdf, load_spec
+from phforce.core.spec import ROBOTS_DIR, RobotSpec, ScenarioSpec, check_against_urdf, load_spec
 
 SHIPPED = ROBOTS_DIR / "planar_elbow"
 
@@ -238,3 +239,26 @@ def test_shipped_specs_stamps_ignore_simulation_and_environment(robot, tmp_path)
     edited = load_spec(path)
     assert edited.environment != base.environment and edited.simulation != base.simulation
     assert edited.digest() == base.digest()
+
+
+def test_the_spec_has_a_controller_part_and_a_scenario_part():
+    """Every field of RobotSpec but ``scenario`` is the controller's; the scenario's fields read
+    through, and with_scenario replaces them without touching the controller or the stamp."""
+    spec = load_spec("ur5")
+    assert isinstance(spec.scenario, ScenarioSpec)
+    scenario_fields = {f.name for f in dataclasses.fields(ScenarioSpec)}
+    assert scenario_fields == {"environment", "simulation", "q_min", "q_max", "q_seed"}
+    assert not scenario_fields & {f.name for f in dataclasses.fields(RobotSpec)}
+    for name in scenario_fields:
+        assert getattr(spec, name) is getattr(spec.scenario, name)
+    assert spec.simulation is not None
+    moved = spec.with_scenario(
+        environment=None,
+        simulation=dataclasses.replace(spec.simulation, duration_s=1.0),
+        q_seed=tuple(0.0 for _ in spec.q_seed),
+    )
+    assert moved.environment is None and moved.simulation.duration_s == 1.0
+    assert moved.digest() == spec.digest() and moved.gains is spec.gains
+    assert spec.simulation.duration_s != 1.0  # the original is unchanged (frozen)
+    with pytest.raises(TypeError):
+        spec.with_scenario(gains=spec.gains)  # a controller field is not the scenario's

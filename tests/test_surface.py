@@ -174,7 +174,7 @@ def test_robust_law_regulates_each_constrained_coordinate(spec, lib):
     """The C robust law with the calibration error d, no push: within 1 % of each target (N, N m)
     over the last second."""
     sim = dataclasses.replace(spec.simulation, duration_s=5.0, push_duration_s=0.0)
-    short = dataclasses.replace(spec, simulation=sim)
+    short = spec.with_scenario(simulation=sim)
     run = simulate_law(short, lib, "robust", target_configuration(short, Reference(short)))
     last = run.t >= run.t[-1] - 1.0
     err = np.abs(run.f[last] - np.array(spec.f_star)).max(axis=0)

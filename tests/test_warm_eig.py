@@ -40,8 +40,8 @@ def _rel(a: np.ndarray, b: np.ndarray) -> float:
 @pytest.mark.parametrize("robot", ["ur5", "panda"])
 def test_warm_step_equals_cold_law_along_the_closed_loop(robot, tmp_path_factory):
     spec = load_spec(robot)
-    spec = dataclasses.replace(
-        spec, simulation=dataclasses.replace(spec.simulation, duration_s=DURATION_S)
+    spec = spec.with_scenario(
+        simulation=dataclasses.replace(spec.simulation, duration_s=DURATION_S)
     )
     lib = _lib(robot, tmp_path_factory)
     ctrl = CController(lib, robot, "robust")

@@ -3,7 +3,6 @@ workspace`."""
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import numpy as np
@@ -44,7 +43,7 @@ def test_a_region_through_the_wrist_singularity_fails():
     spec = load_spec("ur5")
     q_min, q_max, seed = list(spec.q_min), list(spec.q_max), list(spec.q_seed)
     q_min[4], q_max[4], seed[4] = -0.3, 0.3, 0.0
-    bad = dataclasses.replace(spec, q_min=tuple(q_min), q_max=tuple(q_max), q_seed=tuple(seed))
+    bad = spec.with_scenario(q_min=tuple(q_min), q_max=tuple(q_max), q_seed=tuple(seed))
     report = scan_workspace(bad, samples=20)
     assert not report.passed and report.q_cond_J_max[4] == 0.0
     with pytest.raises(CheckFailed, match=r"cond\(J\) = .* at q = \[.*safety.cond_J_max"):

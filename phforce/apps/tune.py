@@ -127,7 +127,7 @@ def with_gains(spec: RobotSpec, gains: Gains, period_s: float) -> RobotSpec:
     sim = spec.simulation
     if sim is not None and not _divides(sim.physics_dt_s, period_s):
         sim = dataclasses.replace(sim, physics_dt_s=_divisor(period_s))
-    return dataclasses.replace(spec, gains=gains, period_s=period_s, simulation=sim)
+    return dataclasses.replace(spec, gains=gains, period_s=period_s).with_scenario(simulation=sim)
 
 
 def _divides(dt: float, period: float) -> bool:

@@ -121,8 +121,8 @@ def _with_period(spec: RobotSpec, period_s: float, physics_dt_s: float) -> Robot
         raise PhforceError(
             f"spec {spec.name} has no [simulation]; the sampled-data study needs one"
         )
-    return dataclasses.replace(
-        spec, period_s=period_s, simulation=dataclasses.replace(sim, physics_dt_s=physics_dt_s)
+    return dataclasses.replace(spec, period_s=period_s).with_scenario(
+        simulation=dataclasses.replace(sim, physics_dt_s=physics_dt_s)
     )
 
 

@@ -261,8 +261,7 @@ def run_scenario(
     ref = Reference(spec)
     nominal_q0 = initial_state(spec, ref)
     kr = env.rotational_stiffness
-    spec = dataclasses.replace(
-        spec,
+    spec = spec.with_scenario(
         environment=dataclasses.replace(
             env,
             stiffness=env.stiffness * scenario.stiffness_factor,
@@ -283,8 +282,7 @@ def run_scenario(
         base = np.asarray(sim.push_force, dtype=float)
         unit = base / np.linalg.norm(base) if np.any(base != 0) else np.array([1.0, 0.0, 0.0])
         fx, fy, fz = (float(v) for v in scenario.push_N * unit)
-        spec = dataclasses.replace(
-            spec,
+        spec = spec.with_scenario(
             simulation=dataclasses.replace(
                 spec.simulation,
                 push_time_s=PUSH_AT * duration_s,

@@ -17,6 +17,7 @@ phforce/core/spec_schema.py, each task kind's keys and checks from phforce/tasks
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -275,8 +276,31 @@ class MonitorSpec:
 
 
 @dataclass(frozen=True)
+class ScenarioSpec:
+    """The spec's scenario: ``[environment]``, ``[simulation]`` and ``[workspace]``. The plant, the
+    simulations, the studies and the sampled checks read it; nothing of it reaches the generated C
+    (:meth:`RobotSpec.digest`, the stamp, leaves it out)."""
+
+    #: the elastic environment of the simulations (None: the spec has no [environment])
+    environment: EnvironmentSpec | None
+    #: the simulation scenario (None: the spec has no [simulation])
+    simulation: SimulationSpec | None
+    #: the joint region the checks and the workspace scan sample, and the inverse task's seed
+    q_min: tuple[float, ...]
+    q_max: tuple[float, ...]
+    q_seed: tuple[float, ...]
+
+
+@dataclass(frozen=True)
 class RobotSpec:
-    """A validated robot spec. Angles are in radians, everything else SI."""
+    """A validated robot spec. Angles are in radians, everything else SI.
+
+    Two parts: the controller (every field but ``scenario``: robot, task, gains and targets, servo,
+    estimator, safety, monitor, derive options; what :meth:`digest` covers and the generated C is
+    stamped with) and the :class:`ScenarioSpec` ``scenario``, whose fields are also readable
+    here (``spec.environment`` is ``spec.scenario.environment``); :meth:`with_scenario` returns
+    the spec with scenario fields replaced.
+    """
 
     name: str
     path: Path
@@ -291,11 +315,7 @@ class RobotSpec:
     s_star: tuple[float, ...]
     period_s: float
     fdot_cutoff_hz: float
-    q_min: tuple[float, ...]
-    q_max: tuple[float, ...]
-    q_seed: tuple[float, ...]
-    environment: EnvironmentSpec | None
-    simulation: SimulationSpec | None
+    scenario: ScenarioSpec
     raw: dict[str, Any]
     safety: SafetySpec | None = None
     monitor: MonitorSpec | None = None
@@ -319,6 +339,37 @@ class RobotSpec:
     def n(self) -> int:
         """Number of joints."""
         return len(self.joints)
+
+    @property
+    def environment(self) -> EnvironmentSpec | None:
+        """``scenario.environment``."""
+        return self.scenario.environment
+
+    @property
+    def simulation(self) -> SimulationSpec | None:
+        """``scenario.simulation``."""
+        return self.scenario.simulation
+
+    @property
+    def q_min(self) -> tuple[float, ...]:
+        """``scenario.q_min``."""
+        return self.scenario.q_min
+
+    @property
+    def q_max(self) -> tuple[float, ...]:
+        """``scenario.q_max``."""
+        return self.scenario.q_max
+
+    @property
+    def q_seed(self) -> tuple[float, ...]:
+        """``scenario.q_seed``."""
+        return self.scenario.q_seed
+
+    def with_scenario(self, **changes: Any) -> RobotSpec:
+        """This spec with the scenario's fields in ``changes`` replaced (``environment``,
+        ``simulation``, ``q_min``, ``q_max``, ``q_seed``); the controller part is the same object's,
+        so :meth:`digest` does not move."""
+        return dataclasses.replace(self, scenario=dataclasses.replace(self.scenario, **changes))
 
     @property
     def m(self) -> int:
@@ -925,11 +976,9 @@ def load_spec(spec: str | Path) -> RobotSpec:
         s_star=s_star,
         period_s=period,
         fdot_cutoff_hz=cutoff,
-        q_min=q_min,
-        q_max=q_max,
-        q_seed=q_seed,
-        environment=env,
-        simulation=sim,
+        scenario=ScenarioSpec(
+            environment=env, simulation=sim, q_min=q_min, q_max=q_max, q_seed=q_seed
+        ),
         raw=raw,
         safety=safety,
         monitor=monitor,
