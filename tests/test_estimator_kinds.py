@@ -17,7 +17,8 @@ value,
 docs/spec.schema.json).
 
 A new key is also a field of ``phf_estimator_config`` (the header) and of its mirrors
-(``cestimators._Config``, ``spec.EstimatorSpec``, ``estimators.EstimatorConfig``), which
+(``phforce.binding.estimators._Config``, ``phforce.core.spec.EstimatorSpec``,
+``phforce.reference.estimators.EstimatorConfig``), which
 ``test_every_key_is_a_field_of_each_config`` checks. Then these tests cover the kind: the
 header's enum and defaults equal the table's, its reference and its C agree on a trajectory, the
 loader, the schema, the emitter and ``simulate --backend numpy`` know it.
