@@ -75,6 +75,11 @@ def shown(value: Any) -> str:
         return f"a deeply nested {type(value).__name__}"
 
 
+def toml_list(values: np.ndarray | list[float] | tuple[float, ...]) -> str:
+    """A TOML array of the numbers ``values``, each rounded to 6 decimals."""
+    return "[" + ", ".join(repr(round(float(v), 6)) for v in values) + "]"
+
+
 def axis_length(name: str, d: np.ndarray, axes: list[np.ndarray], grad: np.ndarray) -> float:
     """r = g' d along the task frame's axis g named ``name`` (x, y, z); writes g into ``grad``."""
     axis = axes[AXES[name]]
@@ -131,6 +136,25 @@ class TaskKind:
     vectorised: ClassVar[bool] = False
     #: Whether ``phforce export-plant`` (and examples/rt_loop) can carry the plant.
     exports_c: ClassVar[bool] = False
+    #: Whether ``phforce new`` writes specs of this kind: it then defines the attributes below
+    #: and every ``authoring_*`` method (:func:`register` checks); else those methods raise.
+    authorable: ClassVar[bool] = False
+    #: The joint count for which ``phforce new`` picks this kind when no task is given (its
+    #: number of coordinates), or None; a :attr:`redundant` default is also picked for more
+    #: joints, up to the next larger default.
+    default_joints: ClassVar[int | None] = None
+    #: Whether ``phforce new`` writes the kind for an arm with more joints than coordinates,
+    #: completed by self-motion coordinates.
+    redundant: ClassVar[bool] = False
+    #: The constrained coordinate ``phforce new`` writes when none is given, and those it may
+    #: write (one of them, the simulated spring's).
+    default_constrained: ClassVar[tuple[str, ...]] = ()
+    constrainable: ClassVar[tuple[str, ...]] = ()
+
+    @property
+    def dimension(self) -> int:
+        """The number of natural coordinates."""
+        return len(self.coordinates)
 
     # --- spec ------------------------------------------------------------------------------
     def parse(self, t: dict[str, Any], where: str) -> dict[str, Any]:
@@ -204,6 +228,48 @@ class TaskKind:
         the other constrained lengths' gradients) into ``grad``."""
         raise PhforceError(f"task type '{self.name}' has no spring along '{name}'")
 
+    # --- phforce new (phforce/apps/new.py) ----------------------------------------------------
+    def not_authorable(self) -> PhforceError:
+        """The error for a kind ``phforce new`` does not write, naming the kinds it writes."""
+        return PhforceError(
+            f"task type '{self.name}' is not written by `phforce new` (it writes "
+            f"{', '.join(authorable_kinds())}): write its [task] table by hand"
+        )
+
+    def authoring_rows(self, jg: np.ndarray) -> np.ndarray:
+        """The rows of the geometric Jacobian ``jg`` = [Jv; Jw] (task frame, 6 x n) whose
+        cond ``phforce new`` minimises over the seed candidates and the workspace box."""
+        raise self.not_authorable()
+
+    def authoring_direction(self, constrained: str) -> np.ndarray:
+        """The unit vector (task frame) along which the constrained coordinate ``constrained``
+        grows at the seed: the simulated spring pulls along it."""
+        raise self.not_authorable()
+
+    def authoring_anchor(
+        self, pos: np.ndarray, direction: np.ndarray, distance: float
+    ) -> np.ndarray | None:
+        """The ``anchor`` written for the seed's tool position ``pos``: ``distance`` behind it
+        along ``direction``; None for a kind without an anchor."""
+        raise self.not_authorable()
+
+    def authoring_jacobian(
+        self, pos: np.ndarray, jg: np.ndarray, anchor: np.ndarray | None
+    ) -> np.ndarray:
+        """J of the written chart (natural order) at a tool position ``pos`` with geometric
+        Jacobian ``jg``, about ``anchor`` (the rotation rows at the seed's orientation)."""
+        raise self.not_authorable()
+
+    def authoring_values(self, pos: np.ndarray, anchor: np.ndarray | None) -> dict[str, float]:
+        """The natural coordinates of the written chart at the seed's tool position ``pos``
+        (rotations: 0, the reference orientation being the seed's)."""
+        raise self.not_authorable()
+
+    def authoring_task_lines(self, anchor: np.ndarray | None, rot: np.ndarray) -> list[str]:
+        """The kind's own ``[task]`` lines (after ``type`` and ``constrained``) for the seed's
+        tool orientation ``rot`` and the written ``anchor``."""
+        raise self.not_authorable()
+
     # --- helpers for the kinds ---------------------------------------------------------------
     def chain_environment(self, spec: RobotSpec, coordinate: str = "distance") -> str:
         """``"chain"`` when ``coordinate`` alone is constrained (m = 1), else PhforceError."""
@@ -257,13 +323,64 @@ def register(cls: type[TaskKind]) -> type[TaskKind]:
     unknown = set(cls.angular) - set(cls.coordinates)
     if unknown or not set(cls.rotations) <= set(cls.angular) & set(ROTATION_VECTOR):
         raise PhforceError(f"task kind {cls.name}: angular/rotations not among its coordinates")
+    if cls.authorable:
+        check_authorable(cls)
     _REGISTRY[cls.name] = cls()
     return cls
+
+
+#: The methods an authorable kind defines (:attr:`TaskKind.authorable`).
+AUTHORING_METHODS = (
+    "authoring_rows",
+    "authoring_direction",
+    "authoring_anchor",
+    "authoring_jacobian",
+    "authoring_values",
+    "authoring_task_lines",
+)
+
+
+def check_authorable(cls: type[TaskKind]) -> None:
+    """PhforceError unless the authorable kind ``cls`` defines every authoring method and its
+    constrained coordinates and default joint count fit its coordinates and the registry."""
+    missing = [m for m in AUTHORING_METHODS if getattr(cls, m) is getattr(TaskKind, m)]
+    if missing:
+        raise PhforceError(f"task kind {cls.name}: authorable but no {', '.join(missing)}")
+    constrainable = set(cls.constrainable)
+    if not cls.default_constrained or not (
+        set(cls.default_constrained) <= constrainable <= set(cls.coordinates)
+    ):
+        raise PhforceError(
+            f"task kind {cls.name}: default_constrained not among constrainable, or those not "
+            "among its coordinates"
+        )
+    if cls.default_joints is not None:
+        if cls.default_joints != len(cls.coordinates):
+            raise PhforceError(f"task kind {cls.name}: default_joints is not its dimension")
+        taken = [k.name for k in _REGISTRY.values() if k.default_joints == cls.default_joints]
+        if taken:
+            raise PhforceError(
+                f"task kind {cls.name}: {taken[0]} is already the default for "
+                f"{cls.default_joints} joints"
+            )
 
 
 def kinds() -> tuple[str, ...]:
     """The registered kinds' names, in registration order."""
     return tuple(_REGISTRY)
+
+
+def authorable_kinds() -> tuple[str, ...]:
+    """The kinds ``phforce new`` writes (:attr:`TaskKind.authorable`), in registration order."""
+    return tuple(name for name, kind in _REGISTRY.items() if kind.authorable)
+
+
+def default_joint_counts() -> dict[str, int]:
+    """Each authorable kind that ``phforce new`` picks by default, with its joint count, the
+    largest count first."""
+    out = {k.name: k.default_joints for k in _REGISTRY.values() if k.authorable}
+    counts = {name: n for name, n in out.items() if n is not None}
+    return dict(sorted(counts.items(), key=lambda item: -item[1]))
 
 
 def get(kind: str, where: str = "") -> TaskKind:

@@ -28,6 +28,10 @@ class Cartesian(TaskKind):
     environment_docs = "an ideal spring along each constrained axis"
     vectorised = True
     exports_c = True
+    authorable = True
+    default_joints = 3
+    default_constrained = ("z",)
+    constrainable = ("x", "y", "z")
 
     def parse(self, t: dict[str, Any], where: str) -> dict[str, Any]:
         """``axes``: the coordinates, in their natural order."""
@@ -88,3 +92,31 @@ class Cartesian(TaskKind):
     ) -> float:
         """r = g' d along the frame axis g."""
         return axis_length(name, d, axes, grad)
+
+    def authoring_rows(self, jg: np.ndarray) -> np.ndarray:
+        """The linear rows Jv."""
+        return jg[:3]
+
+    def authoring_direction(self, constrained: str) -> np.ndarray:
+        """The position axis ``constrained``."""
+        return np.eye(3)[AXES[constrained]]
+
+    def authoring_anchor(
+        self, pos: np.ndarray, direction: np.ndarray, distance: float
+    ) -> np.ndarray | None:
+        """None: the chart has no anchor."""
+        return None
+
+    def authoring_jacobian(
+        self, pos: np.ndarray, jg: np.ndarray, anchor: np.ndarray | None
+    ) -> np.ndarray:
+        """Jv (``phforce new`` writes all three axes)."""
+        return jg[:3]
+
+    def authoring_values(self, pos: np.ndarray, anchor: np.ndarray | None) -> dict[str, float]:
+        """The tool position."""
+        return {"x": pos[0], "y": pos[1], "z": pos[2]}
+
+    def authoring_task_lines(self, anchor: np.ndarray | None, rot: np.ndarray) -> list[str]:
+        """None: the default ``axes`` (all three)."""
+        return []

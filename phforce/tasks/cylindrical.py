@@ -55,7 +55,10 @@ def _chart_arrays(task: TaskSpec, e: np.ndarray) -> tuple[np.ndarray, np.ndarray
 @register
 class Cylindrical(TaskKind):
     """Radius and angle in ``plane`` about ``anchor``, and the height along the plane's normal:
-    a task about the axis through ``anchor`` normal to ``plane`` (xy: the z axis)."""
+    a task about the axis through ``anchor`` normal to ``plane`` (xy: the z axis).
+
+    ``phforce new`` does not write it (not :attr:`authorable`): its authoring methods raise
+    PhforceError naming the kind."""
 
     name = "cylindrical"
     coordinates = ("radius", "angle", "height")

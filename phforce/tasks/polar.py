@@ -8,7 +8,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from phforce.tasks.base import PLANES, Chart, TaskKind, parse_plane_and_anchor, register
+from phforce.tasks.base import (
+    PLANES,
+    Chart,
+    TaskKind,
+    parse_plane_and_anchor,
+    register,
+    toml_list,
+)
 
 if TYPE_CHECKING:
     import casadi as cs
@@ -34,6 +41,10 @@ class Polar(TaskKind):
     )
     vectorised = True
     exports_c = True
+    authorable = True
+    default_joints = 2
+    default_constrained = ("distance",)
+    constrainable = ("distance",)
 
     def parse(self, t: dict[str, Any], where: str) -> dict[str, Any]:
         """plane, then the anchor (required)."""
@@ -131,3 +142,44 @@ class Polar(TaskKind):
     def chain_dims(self, task: TaskSpec) -> list[int]:
         """The plane's two axes."""
         return list(PLANES[task.plane])
+
+    # ``phforce new`` writes the xy plane, the anchor on the tool's -y side
+    def authoring_rows(self, jg: np.ndarray) -> np.ndarray:
+        """Jv's x and y rows."""
+        return jg[:2]
+
+    def authoring_direction(self, constrained: str) -> np.ndarray:
+        """+y: the anchor lies on the tool's -y side."""
+        away = np.array([0.0, 1.0, 0.0])
+        return away / np.linalg.norm(away)
+
+    def authoring_anchor(
+        self, pos: np.ndarray, direction: np.ndarray, distance: float
+    ) -> np.ndarray | None:
+        """``distance`` behind the tool along ``direction``."""
+        return pos - distance * direction
+
+    def authoring_jacobian(
+        self, pos: np.ndarray, jg: np.ndarray, anchor: np.ndarray | None
+    ) -> np.ndarray:
+        """d(distance, angle)/dp of d = pos - anchor in the xy plane, times Jv."""
+        if anchor is None:
+            raise ValueError("polar coordinates need an anchor")
+        d = pos - anchor
+        rho2 = d[0] ** 2 + d[1] ** 2
+        rows = np.array([[d[0], d[1], 0.0] / np.sqrt(rho2), [-d[1], d[0], 0.0] / rho2])
+        return rows @ jg[:3]
+
+    def authoring_values(self, pos: np.ndarray, anchor: np.ndarray | None) -> dict[str, float]:
+        """The distance and angle of pos - anchor in the xy plane."""
+        if anchor is None:
+            raise ValueError("polar coordinates need an anchor")
+        d = pos[:2] - anchor[:2]
+        rho = float(np.linalg.norm((pos - anchor)[:2]))
+        return {"distance": rho, "angle": math.atan2(d[1], d[0])}
+
+    def authoring_task_lines(self, anchor: np.ndarray | None, rot: np.ndarray) -> list[str]:
+        """The xy plane and the anchor."""
+        if anchor is None:
+            raise ValueError("polar coordinates need an anchor")
+        return ['plane = "xy"', f"anchor = {toml_list(anchor)}"]

@@ -7,8 +7,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from phforce.core import model_urdf
 from phforce.core.errors import SpecError
 from phforce.tasks.base import (
+    AXES,
     Chart,
     TaskKind,
     axis_length,
@@ -16,6 +18,7 @@ from phforce.tasks.base import (
     register,
     rpy_matrix,
     skew_batch,
+    toml_list,
 )
 
 if TYPE_CHECKING:
@@ -50,6 +53,11 @@ class Pose(TaskKind):
     )
     vectorised = True
     exports_c = True
+    authorable = True
+    default_joints = 6
+    redundant = True
+    default_constrained = ("z",)
+    constrainable = ("x", "y", "z")
 
     def parse(self, t: dict[str, Any], where: str) -> dict[str, Any]:
         """``reference_rpy`` (rad) or ``reference_rpy_deg``, not both."""
@@ -189,3 +197,32 @@ class Pose(TaskKind):
     ) -> float:
         """r = g' d along the frame axis g."""
         return axis_length(name, d, axes, grad)
+
+    def authoring_rows(self, jg: np.ndarray) -> np.ndarray:
+        """All six rows."""
+        return jg
+
+    def authoring_direction(self, constrained: str) -> np.ndarray:
+        """The position axis ``constrained``."""
+        return np.eye(3)[AXES[constrained]]
+
+    def authoring_anchor(
+        self, pos: np.ndarray, direction: np.ndarray, distance: float
+    ) -> np.ndarray | None:
+        """None: the pose chart has no anchor."""
+        return None
+
+    def authoring_jacobian(
+        self, pos: np.ndarray, jg: np.ndarray, anchor: np.ndarray | None
+    ) -> np.ndarray:
+        """The geometric rows (the chart's J at the seed, where R_ref = R)."""
+        return jg
+
+    def authoring_values(self, pos: np.ndarray, anchor: np.ndarray | None) -> dict[str, float]:
+        """The tool position and a zero rotation vector (R_ref is the seed's orientation)."""
+        return {"x": pos[0], "y": pos[1], "z": pos[2], "rx": 0.0, "ry": 0.0, "rz": 0.0}
+
+    def authoring_task_lines(self, anchor: np.ndarray | None, rot: np.ndarray) -> list[str]:
+        """``reference_rpy``: the seed's orientation."""
+        rpy = model_urdf.matrix_rpy(rot.tolist())
+        return [f"reference_rpy = {toml_list(rpy)}  # the seed's orientation"]

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from phforce.tasks.base import Chart, TaskKind, parse_anchor, register
+from phforce.tasks.base import Chart, TaskKind, parse_anchor, register, toml_list
 
 if TYPE_CHECKING:
     import casadi as cs
@@ -30,6 +30,9 @@ class Spherical(TaskKind):
         'an elastic chain (a spatial tendon) from the anchor, constrained = `["distance"]`'
     )
     exports_c = True
+    authorable = True
+    default_constrained = ("distance",)
+    constrainable = ("distance",)
 
     def parse(self, t: dict[str, Any], where: str) -> dict[str, Any]:
         """The anchor (required)."""
@@ -83,3 +86,54 @@ class Spherical(TaskKind):
     def chain_dims(self, task: TaskSpec) -> list[int]:
         """All three axes."""
         return [0, 1, 2]
+
+    # ``phforce new`` writes the anchor on the tool's -x -z side
+    def authoring_rows(self, jg: np.ndarray) -> np.ndarray:
+        """The linear rows Jv."""
+        return jg[:3]
+
+    def authoring_direction(self, constrained: str) -> np.ndarray:
+        """(x + z) / sqrt 2: the anchor lies below the tool, on its -x side."""
+        away = np.array([1.0, 0.0, 1.0])
+        return away / np.linalg.norm(away)
+
+    def authoring_anchor(
+        self, pos: np.ndarray, direction: np.ndarray, distance: float
+    ) -> np.ndarray | None:
+        """``distance`` behind the tool along ``direction``."""
+        return pos - distance * direction
+
+    def authoring_jacobian(
+        self, pos: np.ndarray, jg: np.ndarray, anchor: np.ndarray | None
+    ) -> np.ndarray:
+        """d(distance, azimuth, elevation)/dp of d = pos - anchor, times Jv."""
+        if anchor is None:
+            raise ValueError("spherical coordinates need an anchor")
+        d = pos - anchor
+        rho, rxy = float(np.linalg.norm(d)), float(np.hypot(d[0], d[1]))
+        rows = np.array(
+            [
+                d / rho,
+                np.array([-d[1], d[0], 0.0]) / rxy**2,
+                np.array([-d[0] * d[2], -d[1] * d[2], rxy**2]) / (rho**2 * rxy),
+            ]
+        )
+        return rows @ jg[:3]
+
+    def authoring_values(self, pos: np.ndarray, anchor: np.ndarray | None) -> dict[str, float]:
+        """The distance, azimuth and elevation of pos - anchor."""
+        if anchor is None:
+            raise ValueError("spherical coordinates need an anchor")
+        d = pos - anchor
+        rho = float(np.linalg.norm(pos - anchor))
+        return {
+            "distance": rho,
+            "azimuth": math.atan2(d[1], d[0]),
+            "elevation": math.atan2(d[2], math.hypot(d[0], d[1])),
+        }
+
+    def authoring_task_lines(self, anchor: np.ndarray | None, rot: np.ndarray) -> list[str]:
+        """The anchor."""
+        if anchor is None:
+            raise ValueError("spherical coordinates need an anchor")
+        return [f"anchor = {toml_list(anchor)}"]
