@@ -16,10 +16,11 @@ Choices (each printed, with the reason):
 * joints: the movable joints on the path from ``base`` (default: the URDF's root link) to
   ``ee``; every other movable joint is locked (at 0, clamped into its limits, or the ``lock``
   value);
-* task: ``pose`` for 6 joints or more, ``cartesian`` (x, y, z) for 3, ``polar`` in the xy
-  plane for 2 (``spherical`` on request); the constrained coordinate is z (or another position
-  axis), pulled by a spring along it, or the ``distance`` to an anchor 0.22 m from the seed's
-  tool position, pulled by an elastic chain;
+* task: the authorable task kind (phforce/tasks/, :attr:`TaskKind.authorable`) whose
+  ``default_joints`` is the joint count (a ``redundant`` one for more joints), or the one given;
+  its ``default_constrained`` coordinate (or another of its ``constrainable`` ones), pulled by
+  a spring along the kind's :meth:`~TaskKind.authoring_direction`; a kind with an anchor places
+  it 0.22 m behind the seed's tool position along that direction (an elastic chain);
 * self-motion coordinates (a redundant arm: more joints than a pose task's six): among the
   candidates (every joint's angle; for 7 joints and a pose task the elbow's swivel angle, with
   the 2nd, 4th and 6th joints' child links as shoulder, elbow and wrist, its reference the
@@ -51,14 +52,12 @@ from pathlib import Path
 
 import numpy as np
 
+from phforce import tasks
 from phforce.core import estimator_kinds, model_urdf
 from phforce.core.errors import PhforceError, SpecError
 from phforce.core.spec import TOOL_MASS_FRACTION
+from phforce.tasks.base import toml_list
 
-TASK_FOR_N = {6: "pose", 3: "cartesian", 2: "polar"}
-TASK_DIM = {"pose": 6, "cartesian": 3, "polar": 2, "spherical": 3}
-DEFAULT_CONSTRAINED = {"pose": ["z"], "cartesian": ["z"], "polar": ["distance"],
-                       "spherical": ["distance"]}  # fmt: skip
 SEED_SAMPLES = 4000
 BOX_HALF_WIDTH = 0.3
 BOX_COND_GROWTH = 3.0
@@ -80,10 +79,6 @@ class NewResult:
 
 def _fmt(values: np.ndarray | list[float], digits: int = 4) -> str:
     return "[" + ", ".join(f"{float(v):.{digits}g}" for v in values) + "]"
-
-
-def _toml_list(values: np.ndarray | list[float] | tuple[float, ...]) -> str:
-    return "[" + ", ".join(repr(round(float(v), 6)) for v in values) + "]"
 
 
 def _limits(root: ET.Element, names: list[str]) -> tuple[np.ndarray, np.ndarray]:
@@ -112,7 +107,9 @@ def _damping(root: ET.Element, names: list[str]) -> list[float]:
 class _Kinematics:
     """Pinocchio model of the locked model URDF: task Jacobian rows, M, g at a configuration."""
 
-    def __init__(self, text: str, joints: list[str], base: str, ee: str, task: str) -> None:
+    def __init__(
+        self, text: str, joints: list[str], base: str, ee: str, task: tasks.TaskKind
+    ) -> None:
         import pinocchio as pin
 
         self.pin = pin
@@ -178,10 +175,10 @@ class _Kinematics:
         return psi.v, psi.g @ np.vstack([j for _, j in pts])
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
-        """The rows of the geometric Jacobian the task uses (pose: all; cartesian: Jv; polar:
-        Jv's x, y rows)."""
+        """The rows of the geometric Jacobian the task uses (TaskKind.authoring_rows), then the
+        self-motion coordinates' rows."""
         _, _, jg = self.frame(q)
-        rows = {"pose": jg, "cartesian": jg[:3], "polar": jg[:2], "spherical": jg[:3]}[self.task]
+        rows = self.task.authoring_rows(jg)
         if not self.extra:
             return rows
         return np.vstack([rows] + [self.self_motion(q, e)[1] for e in self.extra])
@@ -217,7 +214,7 @@ def _choose_self_motion(
         f"joint:{j}": ("joint", str(i)) for i, j in enumerate(joints)
     }
     swivel = None
-    if len(joints) == 7 and kin.task == "pose":
+    if len(joints) == kin.task.dimension + 1 == 7:  # one redundant joint of a 6-D task
         sh, el, wr = (root_joints[joints[i]].child for i in (1, 3, 5))
         (ps, _), (_, _), (pw, _) = kin.links(q_seed, (sh, el, wr))
         u = (pw - ps) / np.linalg.norm(pw - ps)
@@ -253,14 +250,24 @@ def _cond(j: np.ndarray) -> float:
     return float(s[0] / s[-1]) if s[-1] > 1e-12 else math.inf
 
 
-def _chart_rows(task: str, d: np.ndarray) -> np.ndarray:
-    """d x / d p of the polar (xy plane) or spherical coordinates of the offset d = p - anchor."""
-    if task == "polar":
-        rho2 = d[0] ** 2 + d[1] ** 2
-        return np.array([[d[0], d[1], 0.0] / np.sqrt(rho2), [-d[1], d[0], 0.0] / rho2])
-    rho, rxy = float(np.linalg.norm(d)), float(np.hypot(d[0], d[1]))
-    return np.array([d / rho, np.array([-d[1], d[0], 0.0]) / rxy**2,
-                     np.array([-d[0] * d[2], -d[1] * d[2], rxy**2]) / (rho**2 * rxy)])  # fmt: skip
+def authorable_kind(task: str) -> tasks.TaskKind:
+    """The registered kind ``task`` if ``phforce new`` writes it: SpecError on ``task.type`` for
+    an unknown kind, PhforceError naming a kind it does not write."""
+    kind = tasks.get(task, _WHERE)
+    if not kind.authorable:
+        raise kind.not_authorable()
+    return kind
+
+
+def default_kind(n: int) -> tasks.TaskKind:
+    """The kind written for an arm of ``n`` joints: the authorable kind whose ``default_joints``
+    is n, else the redundant one with the largest ``default_joints`` below n."""
+    counts = tasks.default_joint_counts()
+    for name, count in counts.items():  # the largest count first
+        if count == n or (count < n and tasks.get(name).redundant):
+            return tasks.get(name)
+    shown = ", ".join(f"{name}: {count}" for name, count in counts.items())
+    raise SpecError("task.type", f"{n} joints: give --task ({shown})", _WHERE)
 
 
 def new_robot(
@@ -280,6 +287,7 @@ def new_robot(
 ) -> NewResult:
     """Write ``out_dir/name.toml`` and ``out_dir/name.urdf`` for the raw URDF ``urdf`` (module
     docstring); returns the paths and the choices made."""
+    given = authorable_kind(task) if task is not None else None
     if not name.isidentifier() or not name.isascii():
         raise SpecError("name", f"'{name}' is not a C identifier (letters, digits, _)", _WHERE)
     if not (math.isfinite(period_s) and period_s > 0):
@@ -324,22 +332,18 @@ def new_robot(
              "movable joints the task does not use (given by --lock, else 0 within limits)")
         )  # fmt: skip
     n = len(joints)
-    if task is None:
-        if n not in TASK_FOR_N and n < 6:
-            raise SpecError(
-                "task.type", f"{n} joints: give --task (pose: 6, cartesian: 3, polar: 2)", _WHERE
-            )
-        task = TASK_FOR_N.get(n, "pose")
-        choices.append(("task", task, f"{n} joints" + (" (redundant)" if n > 6 else "")))
-    if TASK_DIM[task] > n or (TASK_DIM[task] < n and task != "pose"):
-        hint = "" if TASK_DIM[task] > n else " (give --joints for a subset of them)"
+    kind = given if given is not None else default_kind(n)
+    if given is None:
+        redundant = " (redundant)" if n > kind.dimension else ""
+        choices.append(("task", kind.name, f"{n} joints{redundant}"))
+    task, dim = kind.name, kind.dimension
+    if dim > n or (dim < n and not kind.redundant):
+        hint = "" if dim > n else " (give --joints for a subset of them)"
         raise SpecError(
-            "task.type",
-            f"task '{task}' has {TASK_DIM[task]} coordinates, the arm {n} joints{hint}",
-            _WHERE,
+            "task.type", f"task '{task}' has {dim} coordinates, the arm {n} joints{hint}", _WHERE
         )
-    constrained = list(constrained or DEFAULT_CONSTRAINED[task])
-    allowed = ["distance"] if task in ("polar", "spherical") else ["x", "y", "z"]
+    constrained = list(constrained or kind.default_constrained)
+    allowed = kind.constrainable
     if len(constrained) != 1 or constrained[0] not in allowed:
         raise SpecError(
             "task.constrained",
@@ -373,7 +377,7 @@ def new_robot(
     vend_text = model_urdf.prepare_text(vend, {}, _WHERE)
     model_text = model_urdf.prepare_text(vend, lock, _WHERE)
 
-    kin = _Kinematics(model_text, joints, base, ee_frame, task)
+    kin = _Kinematics(model_text, joints, base, ee_frame, kind)
     lo, hi = _limits(raw_root, joints)
     rng = np.random.default_rng(seed)
     margin = 0.1 * (hi - lo)
@@ -398,10 +402,8 @@ def new_robot(
 
     extra_names: list[str] = []
     swivel_table: tuple[str, str, str, np.ndarray] | None = None
-    if n > TASK_DIM[task]:
-        extra_names, swivel_table = _choose_self_motion(
-            kin, joints, q_seed, qs, n - TASK_DIM[task], choices
-        )
+    if n > dim:
+        extra_names, swivel_table = _choose_self_motion(kin, joints, q_seed, qs, n - dim, choices)
 
     pos, rot, jg = kin.frame(q_seed)
     M, grav = kin.mass(q_seed), kin.gravity(q_seed)
@@ -413,13 +415,8 @@ def new_robot(
             "safety.tau_max", f"the URDF gives joints {', '.join(missing)} no effort limit", _WHERE
         )
     # the constrained direction: a position axis, or from an anchor to the tool (the chain)
-    if task in ("polar", "spherical"):
-        away = np.array([0.0, 1.0, 0.0]) if task == "polar" else np.array([1.0, 0.0, 1.0])
-        direction = away / np.linalg.norm(away)
-        anchor = pos - (SPRING_STRETCH_M + 0.2) * direction
-    else:
-        anchor = None
-        direction = np.eye(3)["xyz".index(constrained[0])]
+    direction = kind.authoring_direction(constrained[0])
+    anchor = kind.authoring_anchor(pos, direction, SPRING_STRETCH_M + 0.2)
     j_r = direction @ jg[:3]
     spare = tau_max - np.abs(grav)
     if np.any(spare <= 0):
@@ -434,45 +431,37 @@ def new_robot(
                     "joint's spare torque after gravity"))  # fmt: skip
 
     # gains: ks, kf bounded by the sampled-data frequency rule
-    jt = kin.jacobian(q_seed)  # pose: the geometric rows (the chart's J at the seed's R_ref)
-    A = jt @ np.linalg.solve(M, jt.T)
-
     def task_jacobian(q: np.ndarray) -> np.ndarray:
-        """J of the task's own chart at q (polar, spherical: about the anchor)."""
-        if task not in ("polar", "spherical"):
-            return kin.jacobian(q)
+        """J of the task's own chart at q (about the anchor; the rotation rows at the seed's
+        R_ref), then the self-motion rows."""
         p, _, jq = kin.frame(q)
-        return _chart_rows(task, p - anchor) @ jq[:3]
+        rows = kind.authoring_jacobian(p, jq, anchor)
+        if not kin.extra:
+            return rows
+        return np.vstack([rows] + [kin.self_motion(q, e)[1] for e in kin.extra])
 
     box_cond = max(_cond(task_jacobian(q)) for q in qs)
     choices.append(("workspace", f"q_seed +- {half:.3g} rad", f"cond(J) <= {box_cond:.3g} there"))
     cond_limit = float(f"{max(100.0, 10 * box_cond):.2g}")
-    if task in ("polar", "spherical"):
-        jx = task_jacobian(q_seed)
-        A = jx @ np.linalg.solve(M, jx.T)
-        rho = float(np.linalg.norm((pos - anchor)[: 2 if task == "polar" else 3]))
-        r_idx, s_idx = [0], list(range(1, len(A)))
-    else:
-        names = ["x", "y", "z", "rx", "ry", "rz"][: TASK_DIM[task]] + extra_names
-        r_idx = [names.index(c) for c in constrained]
-        s_idx = [i for i in range(len(A)) if i not in r_idx]
+    jx = task_jacobian(q_seed)
+    A = jx @ np.linalg.solve(M, jx.T)
+    coords = list(kind.coordinates) + extra_names
+    r_idx = [coords.index(c) for c in constrained]
+    s_idx = [i for i in range(len(A)) if i not in r_idx]
     w_max = OMEGA_H_MAX / period_s
-    angular = ("angle", "azimuth", "elevation", "rx", "ry", "rz")
-    charts = {"polar": ["distance", "angle"], "spherical": ["distance", "azimuth", "elevation"]}
-    coords = charts.get(task, ["x", "y", "z", "rx", "ry", "rz"][: TASK_DIM[task]]) + extra_names
     groups = {
-        kind: [
+        group: [
             i
             for i in s_idx
-            if (coords[i] in angular or coords[i] in extra_names) == (kind == "rotation")
+            if (coords[i] in kind.angular or coords[i] in extra_names) == (group == "rotation")
         ]  # fmt: skip
-        for kind in ("position", "rotation")
+        for group in ("position", "rotation")
     }
     ks_groups = {}
-    for kind, idx in groups.items():
+    for group, idx in groups.items():
         if idx:
             lam = float(np.linalg.eigvalsh(A[np.ix_(idx, idx)]).max())
-            ks_groups[kind] = float(f"{min(500.0, w_max**2 / lam):.2g}") if lam > 0 else 500.0
+            ks_groups[group] = float(f"{min(500.0, w_max**2 / lam):.2g}") if lam > 0 else 500.0
     ks_text = (
         repr(next(iter(ks_groups.values())))
         if len(ks_groups) == 1
@@ -500,25 +489,10 @@ def new_robot(
         )
 
     # targets and scenario
-    if task == "pose":
-        rpy = model_urdf.matrix_rpy(rot.tolist())
-        free_names = [c for c in ["x", "y", "z", "rx", "ry", "rz"] if c not in constrained]
-        natural = {"x": pos[0], "y": pos[1], "z": pos[2], "rx": 0.0, "ry": 0.0, "rz": 0.0}
-        s_star = [natural[c] for c in free_names]
-        s_star += [kin.self_motion(q_seed, e)[0] for e in kin.extra]
-    elif task == "cartesian":
-        rpy = None
-        natural = {"x": pos[0], "y": pos[1], "z": pos[2]}
-        s_star = [natural[c] for c in ["x", "y", "z"] if c not in constrained]
-    elif task == "polar":
-        rpy = None
-        d = pos[:2] - anchor[:2]
-        s_star = [math.atan2(d[1], d[0])]
-    else:
-        rpy = None
-        d = pos - anchor
-        s_star = [math.atan2(d[1], d[0]), math.atan2(d[2], math.hypot(d[0], d[1]))]
-    r_value = rho if task in ("polar", "spherical") else float(direction @ pos)
+    natural = kind.authoring_values(pos, anchor)
+    s_star = [natural[c] for c in kind.coordinates if c not in constrained]
+    s_star += [kin.self_motion(q_seed, e)[0] for e in kin.extra]
+    r_value = float(natural[constrained[0]])
     rest_length = r_value - f_star / stiffness
 
     lines = [
@@ -537,8 +511,7 @@ def new_robot(
         )
     lines += ["", "[task]", f'type = "{task}"',
               "constrained = [" + ", ".join(f'"{c}"' for c in constrained) + "]"]  # fmt: skip
-    if task == "pose" and rpy is not None:
-        lines.append(f"reference_rpy = {_toml_list(rpy)}  # the seed's orientation")
+    lines += kind.authoring_task_lines(anchor, rot)
     if extra_names:
         lines.append("self_motion = [" + ", ".join(f'"{c}"' for c in extra_names) + "]"
                      "  # completes the redundant arm's task (lowest cond(J))")  # fmt: skip
@@ -546,20 +519,16 @@ def new_robot(
         sh, el, wr, axis = swivel_table
         lines += ["", "[task.swivel]  # the elbow's swivel angle about the shoulder-wrist line",
                   f'shoulder = "{sh}"', f'elbow = "{el}"', f'wrist = "{wr}"',
-                  f"reference = {_toml_list(axis)}  # psi = 0: the elbow on its side"]  # fmt: skip
-    if task == "polar":
-        lines += ['plane = "xy"', f"anchor = {_toml_list(anchor)}"]
-    if task == "spherical":
-        lines.append(f"anchor = {_toml_list(anchor)}")
+                  f"reference = {toml_list(axis)}  # psi = 0: the elbow on its side"]  # fmt: skip
     lines += [
-        "", "[dynamics]", f"damping = {_toml_list(damping)}  # B, N m s/rad",
+        "", "[dynamics]", f"damping = {toml_list(damping)}  # B, N m s/rad",
         "", "[gains]", f"kf = {kf!r}", f"ks = {ks_text}  # N/m, N m/rad", "kpi = 0.05",
         "ksigma = 25.0",
-        "", "[targets]", f"f = [{f_star!r}]", f"s = {_toml_list(s_star)}",
+        "", "[targets]", f"f = [{f_star!r}]", f"s = {toml_list(s_star)}",
         "", "[servo]", f"period_s = {period_s!r}",
         f"fdot_cutoff_hz = {estimator_kinds.default('fdot_cutoff_hz')!r}",
-        "", "[workspace]", f"q_min = {_toml_list(q_min)}", f"q_max = {_toml_list(q_max)}",
-        f"q_seed = {_toml_list(q_seed)}",
+        "", "[workspace]", f"q_min = {toml_list(q_min)}", f"q_max = {toml_list(q_max)}",
+        f"q_seed = {toml_list(q_seed)}",
         "", "[safety]", f"cond_J_max = {cond_limit!r}  # 10 x the workspace's largest cond(J)",
         "", "[monitor]  # the controller's own estimate of the environment (reaches the C)",
         f"stiffness = [{stiffness!r}]  # k_hat, N/m",
@@ -568,7 +537,7 @@ def new_robot(
         "", "[simulation]", "duration_s = 10.0", "physics_dt_s = " + repr(min(period_s, 1e-3)),
         f"force_offset = [{round(0.4 * f_star, 6)!r}]",
         "push_time_s = 5.0", "push_duration_s = 0.05",
-        f"push_force = {_toml_list([2 * f_star, 2 * f_star, 0.0])}",
+        f"push_force = {toml_list([2 * f_star, 2 * f_star, 0.0])}",
     ]  # fmt: skip
     out_dir.mkdir(parents=True, exist_ok=True)
     urdf_path = out_dir / f"{name}.urdf"
