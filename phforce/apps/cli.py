@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from phforce import tasks
 from phforce.core.console import Console, Table, escape
 from phforce.core.errors import BuildError, CheckFailed, PhforceError, cut
 from phforce.core.extras import require_all
@@ -494,12 +495,15 @@ def build_parser() -> argparse.ArgumentParser:
         metavar=("X", "Y", "Z"),
         help="tool frame offset from the ee link's origin, m (ee link frame)",
     )
+    defaults = ", ".join(f"{k} for {n}" for k, n in tasks.default_joint_counts().items())
     nw.add_argument(
         "--task",
-        choices=("pose", "cartesian", "polar", "spherical"),
-        help="task coordinates (default: pose for 6 joints, cartesian 3, polar 2)",
+        choices=tasks.authorable_kinds(),
+        help=f"task coordinates (default by the number of joints: {defaults})",
     )
-    nw.add_argument("--constrained", nargs="+", help="constrained coordinates (default z)")
+    nw.add_argument(
+        "--constrained", nargs="+", help="constrained coordinates (default: the task's own)"
+    )
     nw.add_argument("--period", type=float, default=1e-3, help="servo period, s (default 1e-3)")
     nw.add_argument("--out", help="folder to write NAME.toml and NAME.urdf (default ./NAME)")
     nw.add_argument(
