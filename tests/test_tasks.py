@@ -440,3 +440,135 @@ def test_the_spec_loader_builds_no_casadi_expression():
         "assert 'casadi' not in sys.modules, 'casadi imported'\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+# --- phforce new reads the registry --------------------------------------------------------
+
+
+@pytest.fixture
+def registry(monkeypatch):
+    """The task registry, restored after the test (kinds a test registers leave with it)."""
+    from phforce.tasks import base
+
+    monkeypatch.setattr(base, "_REGISTRY", dict(base._REGISTRY))
+    return base
+
+
+def _new_task_choices() -> tuple[str, ...]:
+    """The choices of ``phforce new --task`` in a freshly built parser."""
+    from phforce.apps.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.choices and "new" in a.choices)
+    task = next(a for a in sub.choices["new"]._actions if "--task" in a.option_strings)
+    return tuple(task.choices)
+
+
+def test_new_and_its_cli_hold_no_task_kind_names():
+    """phforce new and its CLI name no kind: every rule they apply comes from the registry."""
+    import ast
+
+    from phforce import tasks
+    from phforce.core.paths import REPO_ROOT
+
+    names = set(tasks.kinds())
+    for module in ("phforce/apps/new.py", "phforce/apps/cli.py"):
+        tree = ast.parse((REPO_ROOT / module).read_text())
+        found = {
+            node.value
+            for node in ast.walk(tree)
+            if isinstance(node, ast.Constant) and isinstance(node.value, str)
+        }
+        assert not found & names, f"{module} names task kinds {sorted(found & names)}"
+
+
+def test_new_task_choices_are_the_authorable_kinds():
+    from phforce import tasks
+
+    written = tuple(k for k in tasks.kinds() if tasks.get(k).authorable)
+    assert _new_task_choices() == tasks.authorable_kinds() == written
+    assert {"polar", "spherical", "cartesian", "pose"} <= set(written)
+    assert "cylindrical" not in written
+    assert tasks.default_joint_counts() == {"pose": 6, "cartesian": 3, "polar": 2}
+
+
+def test_a_registered_kind_is_written_by_new(registry, tmp_path):
+    """A kind registered here (cartesian's rules under another name) is a choice of
+    ``--task`` and ``phforce new`` writes it."""
+    from phforce.apps.new import new_robot
+    from phforce.tasks.cartesian import Cartesian
+
+    class MadeUp(Cartesian):
+        name = "made_up"
+        default_joints = None
+
+    registry.register(MadeUp)
+    assert "made_up" in _new_task_choices()
+    result = new_robot(
+        UR5_URDF, "arm3", "tool0", joints=list(ARM3_JOINTS), task="made_up", out_dir=tmp_path
+    )
+    assert '\n[task]\ntype = "made_up"\nconstrained = ["z"]\n' in result.spec_path.read_text()
+
+
+def test_a_kind_new_does_not_write_is_refused_naming_it(registry, tmp_path):
+    from phforce import tasks
+    from phforce.apps.new import new_robot
+    from phforce.core.errors import PhforceError
+
+    class Unwritten(tasks.TaskKind):
+        name = "unwritten"
+        coordinates = ("a",)
+
+    registry.register(Unwritten)
+    assert "unwritten" not in _new_task_choices()
+    for name in ("unwritten", "cylindrical"):
+        with pytest.raises(PhforceError) as info:
+            new_robot(UR5_URDF, "arm3", "tool0", task=name, out_dir=tmp_path / "o")
+        message = str(info.value)
+        assert "\n" not in message and f"'{name}'" in message and "phforce new" in message
+        calls = {
+            "authoring_rows": (np.zeros((6, 3)),),
+            "authoring_direction": ("a",),
+            "authoring_anchor": (np.zeros(3), np.ones(3), 0.2),
+            "authoring_jacobian": (np.zeros(3), np.zeros((6, 3)), None),
+            "authoring_values": (np.zeros(3), None),
+            "authoring_task_lines": (None, np.eye(3)),
+        }
+        assert set(calls) == set(registry.AUTHORING_METHODS)
+        for method, args in calls.items():
+            with pytest.raises(PhforceError, match=f"'{name}'"):
+                getattr(tasks.get(name), method)(*args)
+    assert not (tmp_path / "o").exists()
+    with pytest.raises(SpecError, match="task.type"):
+        new_robot(UR5_URDF, "arm3", "tool0", task="helix", out_dir=tmp_path / "o")
+
+
+def test_an_authorable_kind_must_define_the_authoring_rules(registry):
+    from phforce import tasks
+    from phforce.core.errors import PhforceError
+    from phforce.tasks.cartesian import Cartesian
+
+    class Half(tasks.TaskKind):
+        name = "half"
+        coordinates = ("a",)
+        authorable = True
+        default_constrained = ("a",)
+        constrainable = ("a",)
+
+    with pytest.raises(PhforceError, match="authoring_rows"):
+        registry.register(Half)
+
+    class SecondDefault(Cartesian):
+        name = "second_default"
+
+    with pytest.raises(PhforceError, match="cartesian is already the default for 3 joints"):
+        registry.register(SecondDefault)
+
+    class Unconstrainable(Cartesian):
+        name = "unconstrainable"
+        default_joints = None
+        constrainable = ("w",)
+
+    with pytest.raises(PhforceError, match="constrainable"):
+        registry.register(Unconstrainable)
+    assert not {"half", "second_default", "unconstrainable"} & set(tasks.kinds())
