@@ -15,6 +15,9 @@ A kind holds everything phforce knows about its task coordinates, in one place:
   :meth:`spring_length`), used by phforce/sim/plant.py;
 * whether ``phforce export-plant`` (and so examples/rt_loop and benchmarks/bench_rt_loop.py)
   carries its plant (:attr:`exports_c`; phforce/sim/export.py asks :meth:`chain_dims`).
+* whether and how ``phforce new`` writes a spec of the kind (:attr:`authorable`; the
+  ``authoring_*`` methods, phforce/apps/new.py, whose ``--task`` choices are the authorable
+  kinds).
 
 Where the CasADi chart lives: in the kind's module, with ``import casadi`` inside the methods
 derive/task.py calls. The registry is read by the spec loader (phforce/core/spec.py), which derive/
@@ -48,6 +51,15 @@ Adding a kind (the registry finds every module of this package; nothing else is 
    MuJoCo, the proof sections of verify;
 6. ``python -m phforce.tasks --write`` regenerates the task-kinds table of docs/spec.md
    (tests/test_tasks.py fails while it differs).
+7. for ``phforce new`` to write it (else leave ``authorable = False``: new refuses it by name):
+   ``authorable = True``, ``default_constrained`` and ``constrainable`` (the one coordinate new
+   constrains, among those the plant's environment supports), ``default_joints`` (the joint
+   count it is the default for, equal to its number of coordinates, one kind per count; or
+   None) and ``redundant`` (whether self-motion coordinates complete it on more joints), and
+   the methods :meth:`authoring_rows`, :meth:`authoring_direction`, :meth:`authoring_anchor`,
+   :meth:`authoring_jacobian`, :meth:`authoring_values`, :meth:`authoring_task_lines`
+   (:func:`register` refuses an authorable kind without them); then a case in
+   tests/test_new.py.
 """
 
 from __future__ import annotations
