@@ -1,6 +1,10 @@
 """The ``phforce`` command line: derive, regenerate, demo.
 
 Exit codes: 0 success, 1 a check failed, 2 bad input (spec, arguments) or a build error.
+
+Why one module of this size: it is the argparse table of every subcommand and one thin handler
+each (the work is in the modules they import, lazily, so that ``phforce --help`` stays fast);
+split, the subcommands' shared option helpers would have to be imported back.
 """
 
 from __future__ import annotations

@@ -3,6 +3,10 @@
 The binding allocates the controller object and its work buffer once; each call passes NumPy
 buffers straight to C. Libraries are loaded by content (:func:`load_library`): a library
 rebuilt at the same path in one process is the new one, not the one loaded before.
+
+Why one module of this size: :class:`CController` wraps every public function of phforce.h that
+a controller object takes (law, step, terms, energy, limits, monitor, estimator, wrench), each a
+few lines over the same library handle and buffers.
 """
 
 from __future__ import annotations

@@ -29,7 +29,9 @@ Before that, :func:`validate` refuses a URDF whose numbers are not finite or not
 A URDF that needs none of these (the shipped robots' vendored files) is used as it is; otherwise
 the prepared text is written once to a content-addressed file in the cache folder
 (:func:`cache_dir`), so that the spec digest covers exactly the model the controller is derived
-from. The module uses the standard library only.
+from. The module uses the standard library only. Why one module of this size: the preparation
+steps each rewrite the same element tree in order, and their validation messages share its
+helpers.
 """
 
 from __future__ import annotations

@@ -16,7 +16,8 @@ description come
 * the designated initialisers the emitters write into generated C (:func:`c_initializer`).
 
 Only the standard library is imported, so that every layer (codegen, binding, tests) may import
-this module.
+this module. Why one module of this size: the record table and its three renderings (header,
+ctypes, initialisers) are one definition; split, a field added in one place could miss another.
 """
 
 from __future__ import annotations
