@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="utf-8"?>
 <!--
-  phforce: jaco2, vendored by phforce/urdf_vendor.py from example-robot-data 6.0.0, robots/kinova_description/robots/kinova.urdf
+  phforce: jaco2, vendored by phforce/core/urdf_vendor.py from example-robot-data 6.0.0, robots/kinova_description/robots/kinova.urdf
   upstream: Kinovarobotics/kinova-ros, melodic-devel, kinova_description (j2s6s200)
   license: BSD (kinova_description); example-robot-data BSD-3-Clause
   changes: visual, collision, material, gazebo and transmission elements removed; MuJoCo

@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="utf-8"?>
 <!--
-  phforce: panda, vendored by phforce/urdf_vendor.py from example-robot-data 6.0.0, robots/panda_description/urdf/panda.urdf
+  phforce: panda, vendored by phforce/core/urdf_vendor.py from example-robot-data 6.0.0, robots/panda_description/urdf/panda.urdf
   upstream: frankaemika/franka_ros, noetic-devel, franka_description
   license: Apache-2.0 (franka_description); example-robot-data BSD-3-Clause
   changes: visual, collision, material, gazebo and transmission elements removed; MuJoCo

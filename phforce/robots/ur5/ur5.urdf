@@ -1,6 +1,6 @@
 <?xml version="1.0" encoding="utf-8"?>
 <!--
-  phforce: ur5, vendored by phforce/urdf_vendor.py from example-robot-data 6.0.0, robots/ur_description/urdf/ur5_robot.urdf
+  phforce: ur5, vendored by phforce/core/urdf_vendor.py from example-robot-data 6.0.0, robots/ur_description/urdf/ur5_robot.urdf
   upstream: ros-industrial/universal_robot, kinetic-devel, ur_description
   license: BSD (ur_description); example-robot-data BSD-3-Clause
   changes: visual, collision, material, gazebo and transmission elements removed; MuJoCo
