@@ -72,53 +72,72 @@ PHF_LA_INLINE void phf_la_chol_solve_i(const int n, const double *l, const doubl
 }
 
 /* X (L L') = B for the n x n B (X = B M^-1 with M = L L'), column by column: every step is an
- * axpy on a contiguous column (vectorisable), unlike the row-by-row substitution. x, b: n*n. */
-PHF_LA_INLINE void phf_la_chol_solve_right_i(const int n, const double *l, const double *rd,
-                                             const double *b, double *x) {
+ * axpy on a contiguous column (vectorisable), unlike the row-by-row substitution. Column j is
+ * built in a local (registers for a compile-time n), stored once. x, b: n*n, not overlapping. */
+PHF_LA_INLINE void phf_la_chol_solve_right_i(const int n, const double *restrict l,
+                                             const double *restrict rd,
+                                             const double *restrict b, double *restrict x) {
     int i, j, k;
+    double acc[PHF_LA_MAX_N];
     for (j = 0; j < n; ++j) { /* Y L' = B */
         PHF_LA_UNROLL
-        for (i = 0; i < n; ++i) PHF_AT(x, n, i, j) = PHF_AT(b, n, i, j);
+        for (i = 0; i < n; ++i) acc[i] = PHF_AT(b, n, i, j);
         for (k = 0; k < j; ++k) {
             const double ljk = PHF_AT(l, n, j, k);
             PHF_LA_UNROLL
-            for (i = 0; i < n; ++i) PHF_AT(x, n, i, j) -= PHF_AT(x, n, i, k) * ljk;
+            for (i = 0; i < n; ++i) acc[i] -= PHF_AT(x, n, i, k) * ljk;
         }
         PHF_LA_UNROLL
-        for (i = 0; i < n; ++i) PHF_AT(x, n, i, j) *= rd[j];
+        for (i = 0; i < n; ++i) PHF_AT(x, n, i, j) = acc[i] * rd[j];
     }
     for (j = n - 1; j >= 0; --j) { /* X L = Y */
+        PHF_LA_UNROLL
+        for (i = 0; i < n; ++i) acc[i] = PHF_AT(x, n, i, j);
         for (k = j + 1; k < n; ++k) {
             const double lkj = PHF_AT(l, n, k, j);
             PHF_LA_UNROLL
-            for (i = 0; i < n; ++i) PHF_AT(x, n, i, j) -= PHF_AT(x, n, i, k) * lkj;
+            for (i = 0; i < n; ++i) acc[i] -= PHF_AT(x, n, i, k) * lkj;
         }
         PHF_LA_UNROLL
-        for (i = 0; i < n; ++i) PHF_AT(x, n, i, j) *= rd[j];
+        for (i = 0; i < n; ++i) PHF_AT(x, n, i, j) = acc[i] * rd[j];
     }
 }
 
 /*
  * x <- c x - s y, y <- s x + c y for two disjoint n-vectors (V's columns in the eigensolver).
- * With GCC, pairs of rows as 2-double vectors (SSE2 on x86-64; memcpy: no alignment assumed),
- * which the compiler does not find on its own here; otherwise, and for an odd n's last row,
- * plain C.
+ * With GCC, groups of four rows as 4-double vectors (one AVX operation where the function is
+ * compiled for AVX, e.g. a target_clones x86-64-v3 clone; two SSE2 operations otherwise), then a
+ * pair as a 2-double vector, then an odd n's last row in plain C; memcpy: no alignment assumed.
+ * Every row gets the same two products and one sum as in plain C, so the result does not depend
+ * on the grouping.
  */
 #if defined(__GNUC__) && !defined(__clang__) && !defined(PHF_LA_NO_VECTOR)
 typedef double phf_la_v2d __attribute__((vector_size(16)));
+typedef double phf_la_v4d __attribute__((vector_size(32)));
 PHF_LA_INLINE void phf_la_rotate_columns_i(const int n, double *x, double *y, const double c,
                                            const double s) {
+    const phf_la_v4d cw = {c, c, c, c}, sw = {s, s, s, s};
     const phf_la_v2d cv = {c, c}, sv = {s, s};
     int i;
     PHF_LA_UNROLL
-    for (i = 0; i + 1 < n; i += 2) {
-        phf_la_v2d a, b, na, nb;
+    for (i = 0; i + 3 < n; i += 4) {
+        phf_la_v4d a, b, na, nb;
         memcpy(&a, x + i, sizeof a);
         memcpy(&b, y + i, sizeof b);
-        na = cv * a - sv * b;
-        nb = sv * a + cv * b;
+        na = cw * a - sw * b;
+        nb = sw * a + cw * b;
         memcpy(x + i, &na, sizeof na);
         memcpy(y + i, &nb, sizeof nb);
+    }
+    if (n & 2) {
+        const int j = n & ~3;
+        phf_la_v2d a, b, na, nb;
+        memcpy(&a, x + j, sizeof a);
+        memcpy(&b, y + j, sizeof b);
+        na = cv * a - sv * b;
+        nb = sv * a + cv * b;
+        memcpy(x + j, &na, sizeof na);
+        memcpy(y + j, &nb, sizeof nb);
     }
     if (n & 1) {
         const double a = x[n - 1], b = y[n - 1];
@@ -510,8 +529,11 @@ PHF_LA_INLINE void phf_la_jacobi_pair_vu_i(const int n, double *a, double *g, do
  */
 PHF_LA_INLINE void phf_la_orthonormalize_i(const int n, double *v) {
     int i, j, k;
+    double vj[PHF_LA_MAX_N]; /* column j, in registers for a compile-time n; stored once */
     for (j = 0; j < n; ++j) {
-        double *vj = v + j * n, nrm = 0.0, inv;
+        double nrm = 0.0, inv;
+        PHF_LA_UNROLL
+        for (i = 0; i < n; ++i) vj[i] = v[i + j * n];
         for (k = 0; k < j; ++k) {
             const double *vk = v + k * n;
             double d = 0.0;
@@ -524,7 +546,7 @@ PHF_LA_INLINE void phf_la_orthonormalize_i(const int n, double *v) {
         for (i = 0; i < n; ++i) nrm += vj[i] * vj[i];
         inv = 1.0 / sqrt(nrm);
         PHF_LA_UNROLL
-        for (i = 0; i < n; ++i) vj[i] *= inv;
+        for (i = 0; i < n; ++i) v[i + j * n] = vj[i] * inv;
     }
 }
 
