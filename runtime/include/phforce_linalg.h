@@ -356,14 +356,19 @@ PHF_LA_INLINE double phf_la_cond_gram_i(const int n, double *g) {
  * vectors, and g's eigenvalues cost little more than a's eigendecomposition alone. Every lane
  * does exactly the scalar routine's operations in the same order, so a, v, lam and g are
  * bit-identical to the two separate calls (which are the fallback: other compilers, or
- * PHF_LA_NO_VECTOR).
+ * PHF_LA_NO_VECTOR) for exactly symmetric a and g (every caller's: the vector rounds read and
+ * update the upper triangles only, and a and g get them mirrored).
  */
 #if defined(__GNUC__) && !defined(__clang__) && defined(__SSE2__) && !defined(PHF_LA_NO_VECTOR)
 #include <emmintrin.h>
 #define PHF_LA_PAIR_SSE2 1 /* (for tests: which phf_la_jacobi_pair_i is compiled) */
 
-/* one round of phf_la_jacobi_round_i on both lanes of ag (column-major, n x n 2-vectors); v
- * follows lane 0's rotations */
+/* the index of entry (i, j) of a symmetric n x n matrix kept in its upper triangle */
+#define PHF_LA_UP(n, i, j) ((i) < (j) ? (i) + (j) * (n) : (j) + (i) * (n))
+
+/* one round of phf_la_jacobi_round_i on both lanes of ag (column-major, n x n 2-vectors, only
+ * the upper triangle read and written: the round's indices are compile-time constants once
+ * unrolled, so PHF_LA_UP costs nothing); v follows lane 0's rotations */
 PHF_LA_INLINE void phf_la_jacobi_round2_i(const int n, __m128d *ag, double *v, double *u,
                                           const int r) {
     const int ne = n + (n & 1), half = ne / 2 < 4 ? ne / 2 : 4; /* n <= PHF_LA_MAX_N = 8 */
@@ -409,7 +414,6 @@ PHF_LA_INLINE void phf_la_jacobi_round2_i(const int n, __m128d *ag, double *v, d
         ag[p + p * n] = app - tapq;
         ag[q + q * n] = aqq + tapq;
         ag[p + q * n] = zero;
-        ag[q + p * n] = zero;
     }
     PHF_LA_UNROLL
     for (k = 0; k < half; ++k) {
@@ -418,26 +422,26 @@ PHF_LA_INLINE void phf_la_jacobi_round2_i(const int n, __m128d *ag, double *v, d
             const int pk = pp[k], qk = qq[k], pl = pp[l], ql = qq[l];
             const __m128d ck = cc[k], sk = ss[k], cl = cc[l], sl = ss[l];
             if (qk >= n) {
-                __m128d x0 = ag[pk + pl * n], x1 = ag[pk + ql * n];
+                __m128d x0 = ag[PHF_LA_UP(n, pk, pl)], x1 = ag[PHF_LA_UP(n, pk, ql)];
                 __m128d y0 = cl * x0 - sl * x1, y1 = sl * x0 + cl * x1;
-                ag[pk + pl * n] = ag[pl + pk * n] = y0;
-                ag[pk + ql * n] = ag[ql + pk * n] = y1;
+                ag[PHF_LA_UP(n, pk, pl)] = y0;
+                ag[PHF_LA_UP(n, pk, ql)] = y1;
             } else if (ql >= n) {
-                __m128d x0 = ag[pk + pl * n], x1 = ag[qk + pl * n];
+                __m128d x0 = ag[PHF_LA_UP(n, pk, pl)], x1 = ag[PHF_LA_UP(n, qk, pl)];
                 __m128d y0 = ck * x0 - sk * x1, y1 = sk * x0 + ck * x1;
-                ag[pk + pl * n] = ag[pl + pk * n] = y0;
-                ag[qk + pl * n] = ag[pl + qk * n] = y1;
+                ag[PHF_LA_UP(n, pk, pl)] = y0;
+                ag[PHF_LA_UP(n, qk, pl)] = y1;
             } else {
-                __m128d x00 = ag[pk + pl * n], x01 = ag[pk + ql * n];
-                __m128d x10 = ag[qk + pl * n], x11 = ag[qk + ql * n];
+                __m128d x00 = ag[PHF_LA_UP(n, pk, pl)], x01 = ag[PHF_LA_UP(n, pk, ql)];
+                __m128d x10 = ag[PHF_LA_UP(n, qk, pl)], x11 = ag[PHF_LA_UP(n, qk, ql)];
                 __m128d y00 = cl * x00 - sl * x01, y01 = sl * x00 + cl * x01;
                 __m128d y10 = cl * x10 - sl * x11, y11 = sl * x10 + cl * x11;
                 __m128d z00 = ck * y00 - sk * y10, z10 = sk * y00 + ck * y10;
                 __m128d z01 = ck * y01 - sk * y11, z11 = sk * y01 + ck * y11;
-                ag[pk + pl * n] = ag[pl + pk * n] = z00;
-                ag[pk + ql * n] = ag[ql + pk * n] = z01;
-                ag[qk + pl * n] = ag[pl + qk * n] = z10;
-                ag[qk + ql * n] = ag[ql + qk * n] = z11;
+                ag[PHF_LA_UP(n, pk, pl)] = z00;
+                ag[PHF_LA_UP(n, pk, ql)] = z01;
+                ag[PHF_LA_UP(n, qk, pl)] = z10;
+                ag[PHF_LA_UP(n, qk, ql)] = z11;
             }
         }
     }
@@ -457,6 +461,21 @@ PHF_LA_INLINE void phf_la_jacobi_round2_i(const int n, __m128d *ag, double *v, d
     }
 }
 
+/* lanes 0 and 1 of ag's upper triangle into the full symmetric a and g */
+PHF_LA_INLINE void phf_la_store_pair_i(const int n, const __m128d *ag, double *a, double *g) {
+    int i, j;
+    PHF_LA_UNROLL
+    for (j = 0; j < n; ++j) {
+        PHF_LA_UNROLL
+        for (i = 0; i <= j; ++i) {
+            _mm_storel_pd(a + i + j * n, ag[i + j * n]);
+            _mm_storeh_pd(g + i + j * n, ag[i + j * n]);
+            _mm_storel_pd(a + j + i * n, ag[i + j * n]);
+            _mm_storeh_pd(g + j + i * n, ag[i + j * n]);
+        }
+    }
+}
+
 PHF_LA_INLINE void phf_la_jacobi_pair_i(const int n, double *a, double *g, double *v,
                                         double *lam, const int sweeps_a, const int sweeps_g) {
     const int ne = n + (n & 1);
@@ -471,11 +490,7 @@ PHF_LA_INLINE void phf_la_jacobi_pair_i(const int n, double *a, double *g, doubl
         PHF_LA_UNROLL
         for (r = 0; r < ne - 1; ++r) phf_la_jacobi_round2_i(n, ag, v, NULL, r);
     }
-    PHF_LA_UNROLL
-    for (i = 0; i < n * n; ++i) {
-        _mm_storel_pd(a + i, ag[i]);
-        _mm_storeh_pd(g + i, ag[i]);
-    }
+    phf_la_store_pair_i(n, ag, a, g);
     phf_la_jacobi_sweeps_i(n, a, v, sweeps_a - both);
     phf_la_jacobi_sweeps_i(n, g, NULL, sweeps_g - both);
     for (i = 0; i < n; ++i) lam[i] = PHF_AT(a, n, i, i);
@@ -500,11 +515,7 @@ PHF_LA_INLINE void phf_la_jacobi_pair_vu_i(const int n, double *a, double *g, do
         PHF_LA_UNROLL
         for (r = 0; r < ne - 1; ++r) phf_la_jacobi_round2_i(n, ag, v, NULL, r);
     }
-    PHF_LA_UNROLL
-    for (i = 0; i < n * n; ++i) {
-        _mm_storel_pd(a + i, ag[i]);
-        _mm_storeh_pd(g + i, ag[i]);
-    }
+    phf_la_store_pair_i(n, ag, a, g);
 }
 #else
 PHF_LA_INLINE void phf_la_jacobi_pair_i(const int n, double *a, double *g, double *v,

@@ -44,13 +44,16 @@ static void random_orthogonal(int n, double *q) {
 }
 
 /* a = Q diag(l) Q' */
+/* a = Q diag(l) Q', exactly symmetric (the upper triangle, mirrored), as the eigensolvers'
+ * callers build their matrices */
 static void spd_from(int n, const double *q, const double *l, double *a) {
     int i, j, k;
     for (j = 0; j < n; ++j)
-        for (i = 0; i < n; ++i) {
+        for (i = 0; i <= j; ++i) {
             double s = 0.0;
             for (k = 0; k < n; ++k) s += q[IDX(i, k, n)] * l[k] * q[IDX(j, k, n)];
             a[IDX(i, j, n)] = s;
+            a[IDX(j, i, n)] = s;
         }
 }
 
