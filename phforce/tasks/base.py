@@ -180,8 +180,7 @@ class TaskKind:
         chart = cs.jacobian(self.casadi_coordinates(task, p, None), p)
         return cs.substitute(chart, p, tool) @ velocity_jacobian[:3, :]
 
-    # --- NumPy (phforce/reference/model.py; independent of CasADi)
-    # ---------------------------------
+    # --- NumPy (phforce/reference/model.py; independent of CasADi) --------------------------------
     def reference_chart(self, ref: Reference, q: np.ndarray) -> Chart:
         """x, J and dJ/dq_j of the natural coordinates at q (Pinocchio kinematics from ``ref``)."""
         raise PhforceError(f"task type '{self.name}' has no NumPy chart")
