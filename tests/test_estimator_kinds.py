@@ -3,13 +3,11 @@ references, the spec loader, the spec schema and the emitter.
 
 Checklist for adding an estimator kind (nothing else is edited by hand):
 
-1. its entry in ``KINDS`` of phforce/core/estimator_kinds.py (name, ``PHF_EST_*`` constant and
-value,
-   equation, the keys it reads, the reference class's name, whether it reads r and rdot, the
-   documentation text), and a ``Param`` in ``PARAMS`` for each key no kind had;
-2. its NumPy reference class in phforce/reference/estimators.py, a ``ReferenceEstimator`` subclass
-(it
-   registers itself under its class name), written from the paper's equation;
+1. its entry in ``KINDS`` of phforce/core/estimator_kinds.py (name, ``PHF_EST_*`` constant
+   and value, equation, the keys it reads, the reference class's name, whether it reads r and rdot,
+   the documentation text), and a ``Param`` in ``PARAMS`` for each key no kind had;
+2. its NumPy reference class in phforce/reference/estimators.py, a ``ReferenceEstimator``
+   subclass (it registers itself under its class name), written from the paper's equation;
 3. its ``PHF_EST_*`` constant in ``phf_estimator_kind`` (runtime/include/phforce.h);
 4. its C implementation in runtime/src/estimators.c: the kind check of ``phf_estimator_init`` and
    a case of ``phf_estimator_update``'s switch;

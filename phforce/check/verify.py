@@ -7,13 +7,12 @@ Sections (each can be skipped):
   and the singularity guard it feeds, the model terms, both laws, the online energy, eq 40's
   torque terms) against the NumPy/Pinocchio reference on a few hundred states
   (:mod:`phforce.check.generated`);
-* ``checks``: on N sampled states (:func:`phforce.check.proofcheck.sample_batch`) every identity of
-the
-  proof, evaluated on the compiled C with the NumPy/Pinocchio reference as the independent side
-  (:data:`phforce.check.proofcheck.VERIFY_TOLERANCES`, the residual checks' tolerances scaled per
-  state with cond(A) by :data:`phforce.check.proofcheck.SCALED_TOLERANCES`; each check reports its
-  margin, the worst residual / tolerance, and that state: T symmetric positive definite and T T = A
-  (eq 24), xdot = T pi (eq 6), KE = pi.pi/2 (eq 25), C_skew skew (eq 7), eq 43, the closed loop
+* ``checks``: on N sampled states (:func:`phforce.check.proofcheck.sample_batch`) every identity
+  of the proof, evaluated on the compiled C with the NumPy/Pinocchio reference as the independent
+  side (:data:`phforce.check.proofcheck.VERIFY_TOLERANCES`, the residual checks' tolerances scaled
+  per state with cond(A) by :data:`phforce.check.proofcheck.SCALED_TOLERANCES`; each check reports
+  its margin, the worst residual / tolerance, and that state: T symmetric positive definite and T T
+  = A (eq 24), xdot = T pi (eq 6), KE = pi.pi/2 (eq 25), C_skew skew (eq 7), eq 43, the closed loop
   dchi/dt = Q dJcl/dchi' from the reference plant driven by the compiled law (eqs 35-38),
   sym(Q) <= 0 and the energy rate of eq 39), the C against the reference laws, and
 * ``casadi``: the compiled C against derive's CasADi graph evaluated in Python (second opinion);
@@ -23,9 +22,8 @@ the
 * ``discrete``: the sampled loop (:mod:`phforce.check.discrete`) with ``phf_step`` as shipped (the
   spec's limits on): energy balance per step at the spec's period and the largest period at
   which the closed-loop energy still decreases; the law alone (limits off) at the spec's period;
-* ``envelope``: the robustness sweep (:mod:`phforce.check.envelope`: stiffness, noise, delay, d,
-push
-  and damping) with ``phf_step`` as shipped and the law alone, as a table and a plot.
+* ``envelope``: the robustness sweep (:mod:`phforce.check.envelope`: stiffness, noise, delay,
+  d, push and damping) with ``phf_step`` as shipped and the law alone, as a table and a plot.
 
 The verdict fails when a descriptor value differs from the spec, a generated function from the
 reference, a check exceeds its tolerance, a SymPy identity is not proven, the robust
