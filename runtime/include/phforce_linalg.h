@@ -78,7 +78,7 @@ PHF_LA_INLINE void phf_la_chol_solve_right_i(const int n, const double *restrict
                                              const double *restrict rd,
                                              const double *restrict b, double *restrict x) {
     int i, j, k;
-    double acc[PHF_LA_MAX_N];
+    double acc[PHF_LA_MAX_N] = {0.0}; /* every entry below n is set before it is read */
     for (j = 0; j < n; ++j) { /* Y L' = B */
         PHF_LA_UNROLL
         for (i = 0; i < n; ++i) acc[i] = PHF_AT(b, n, i, j);
@@ -540,7 +540,7 @@ PHF_LA_INLINE void phf_la_jacobi_pair_vu_i(const int n, double *a, double *g, do
  */
 PHF_LA_INLINE void phf_la_orthonormalize_i(const int n, double *v) {
     int i, j, k;
-    double vj[PHF_LA_MAX_N]; /* column j, in registers for a compile-time n; stored once */
+    double vj[PHF_LA_MAX_N] = {0.0}; /* column j, in registers for a compile-time n; stored once */
     for (j = 0; j < n; ++j) {
         double nrm = 0.0, inv;
         PHF_LA_UNROLL
