@@ -328,6 +328,34 @@ def register(cls: type[TaskKind]) -> type[TaskKind]:
     return cls
 
 
+class AnchorAuthoring:
+    """``phforce new``'s anchor for the charts about one (polar, spherical): it lies ``distance``
+    behind the seed's tool position along the kind's :meth:`TaskKind.authoring_direction`. Listed
+    before TaskKind in a kind's bases."""
+
+    def authoring_anchor(
+        self, pos: np.ndarray, direction: np.ndarray, distance: float
+    ) -> np.ndarray | None:
+        """``distance`` behind the tool along ``direction``."""
+        return pos - distance * direction
+
+
+class AxisAuthoring:
+    """``phforce new``'s spring direction and anchor for the charts of the tool position along
+    the task frame's axes (cartesian, pose): the constrained axis itself, and no anchor. Listed
+    before TaskKind in a kind's bases."""
+
+    def authoring_direction(self, constrained: str) -> np.ndarray:
+        """The position axis ``constrained``."""
+        return np.eye(3)[AXES[constrained]]
+
+    def authoring_anchor(
+        self, pos: np.ndarray, direction: np.ndarray, distance: float
+    ) -> np.ndarray | None:
+        """None: the chart has no anchor."""
+        return None
+
+
 #: The methods an authorable kind defines (:attr:`TaskKind.authorable`).
 AUTHORING_METHODS = (
     "authoring_rows",

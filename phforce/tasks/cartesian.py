@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from phforce.core.errors import SpecError
-from phforce.tasks.base import AXES, Chart, TaskKind, axis_length, register, shown
+from phforce.tasks.base import AXES, AxisAuthoring, Chart, TaskKind, axis_length, register, shown
 
 if TYPE_CHECKING:
     import casadi as cs
@@ -17,7 +17,7 @@ if TYPE_CHECKING:
 
 
 @register
-class Cartesian(TaskKind):
+class Cartesian(AxisAuthoring, TaskKind):
     """x = the tool position's components ``axes`` (TaskSpec.coordinates, in that order)."""
 
     name = "cartesian"
@@ -96,16 +96,6 @@ class Cartesian(TaskKind):
     def authoring_rows(self, jg: np.ndarray) -> np.ndarray:
         """The linear rows Jv."""
         return jg[:3]
-
-    def authoring_direction(self, constrained: str) -> np.ndarray:
-        """The position axis ``constrained``."""
-        return np.eye(3)[AXES[constrained]]
-
-    def authoring_anchor(
-        self, pos: np.ndarray, direction: np.ndarray, distance: float
-    ) -> np.ndarray | None:
-        """None: the chart has no anchor."""
-        return None
 
     def authoring_jacobian(
         self, pos: np.ndarray, jg: np.ndarray, anchor: np.ndarray | None

@@ -10,6 +10,7 @@ import numpy as np
 
 from phforce.tasks.base import (
     PLANES,
+    AnchorAuthoring,
     Chart,
     TaskKind,
     parse_plane_and_anchor,
@@ -25,7 +26,7 @@ if TYPE_CHECKING:
 
 
 @register
-class Polar(TaskKind):
+class Polar(AnchorAuthoring, TaskKind):
     """With d = tool - anchor in the plane (axes i, j): distance |d| and angle atan2(d_j, d_i)."""
 
     name = "polar"
@@ -152,12 +153,6 @@ class Polar(TaskKind):
         """+y: the anchor lies on the tool's -y side."""
         away = np.array([0.0, 1.0, 0.0])
         return away / np.linalg.norm(away)
-
-    def authoring_anchor(
-        self, pos: np.ndarray, direction: np.ndarray, distance: float
-    ) -> np.ndarray | None:
-        """``distance`` behind the tool along ``direction``."""
-        return pos - distance * direction
 
     def authoring_jacobian(
         self, pos: np.ndarray, jg: np.ndarray, anchor: np.ndarray | None

@@ -10,7 +10,7 @@ import numpy as np
 from phforce.core import model_urdf
 from phforce.core.errors import SpecError
 from phforce.tasks.base import (
-    AXES,
+    AxisAuthoring,
     Chart,
     TaskKind,
     axis_length,
@@ -29,7 +29,7 @@ if TYPE_CHECKING:
 
 
 @register
-class Pose(TaskKind):
+class Pose(AxisAuthoring, TaskKind):
     """x = [e; phi]: the tool position e and phi = log(R_ref' R), R the tool orientation and
     R_ref the reference orientation (``reference_rpy``), both in the task frame."""
 
@@ -201,16 +201,6 @@ class Pose(TaskKind):
     def authoring_rows(self, jg: np.ndarray) -> np.ndarray:
         """All six rows."""
         return jg
-
-    def authoring_direction(self, constrained: str) -> np.ndarray:
-        """The position axis ``constrained``."""
-        return np.eye(3)[AXES[constrained]]
-
-    def authoring_anchor(
-        self, pos: np.ndarray, direction: np.ndarray, distance: float
-    ) -> np.ndarray | None:
-        """None: the pose chart has no anchor."""
-        return None
 
     def authoring_jacobian(
         self, pos: np.ndarray, jg: np.ndarray, anchor: np.ndarray | None

@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from phforce.tasks.base import Chart, TaskKind, parse_anchor, register, toml_list
+from phforce.tasks.base import AnchorAuthoring, Chart, TaskKind, parse_anchor, register, toml_list
 
 if TYPE_CHECKING:
     import casadi as cs
@@ -17,7 +17,7 @@ if TYPE_CHECKING:
 
 
 @register
-class Spherical(TaskKind):
+class Spherical(AnchorAuthoring, TaskKind):
     """With d = tool - anchor: |d|, atan2(d_y, d_x) and atan2(d_z, |d_xy|)."""
 
     name = "spherical"
@@ -96,12 +96,6 @@ class Spherical(TaskKind):
         """(x + z) / sqrt 2: the anchor lies below the tool, on its -x side."""
         away = np.array([1.0, 0.0, 1.0])
         return away / np.linalg.norm(away)
-
-    def authoring_anchor(
-        self, pos: np.ndarray, direction: np.ndarray, distance: float
-    ) -> np.ndarray | None:
-        """``distance`` behind the tool along ``direction``."""
-        return pos - distance * direction
 
     def authoring_jacobian(
         self, pos: np.ndarray, jg: np.ndarray, anchor: np.ndarray | None
