@@ -32,11 +32,20 @@ ROTATION_VECTOR = {"rx": 0, "ry": 1, "rz": 2}
 Chart = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
+def _cos_sin(angle: float) -> tuple[float, float]:
+    """cos and sin of ``angle``, a residue below 1e-15 in magnitude set to 0 (cos(pi/2) is
+    6.1e-17 in doubles): a multiple of 90 degrees gives an exact rotation, and the task's
+    kernels no products of it."""
+    c, s = math.cos(angle), math.sin(angle)
+    return (0.0 if abs(c) < 1e-15 else c), (0.0 if abs(s) < 1e-15 else s)
+
+
 def rpy_matrix(rpy: tuple[float, ...]) -> tuple[tuple[float, ...], ...]:
-    """R = Rz(yaw) Ry(pitch) Rx(roll), the URDF convention, as nested tuples (row-major)."""
-    cr, sr = math.cos(rpy[0]), math.sin(rpy[0])
-    cp, sp = math.cos(rpy[1]), math.sin(rpy[1])
-    cy, sy = math.cos(rpy[2]), math.sin(rpy[2])
+    """R = Rz(yaw) Ry(pitch) Rx(roll), the URDF convention, as nested tuples (row-major), the
+    sines and cosines of multiples of 90 degrees exact (:func:`_cos_sin`)."""
+    cr, sr = _cos_sin(rpy[0])
+    cp, sp = _cos_sin(rpy[1])
+    cy, sy = _cos_sin(rpy[2])
     return (
         (cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
         (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
