@@ -54,5 +54,6 @@ def torque_functions(d: Derivation) -> dict[str, cs.Function]:
             [torque_terms(d), g],
             ["q", "qdot", "f", "fdot", "sigma", "params"],
             ["terms", "gravity"],
+            {"cse": True},
         )
     }

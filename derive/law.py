@@ -97,12 +97,14 @@ class Derivation:
         """
         name = self.spec.name
         ins = [self.q, self.qdot, self.f, self.fdot, self.sigma, self.params]
+        opts = {"cse": True}  # identical subexpressions (sin q_1 from two branches) computed once
         law = cs.Function(
             f"{name}_law",
             ins,
             [self.tau_robust, self.sigma_dot],
             ["q", "qdot", "f", "fdot", "sigma", "params"],
             ["tau", "sigma_dot"],
+            opts,
         )
         std = cs.Function(
             f"{name}_law_standard",
@@ -110,6 +112,7 @@ class Derivation:
             [self.tau_standard],
             ["q", "qdot", "f", "params"],
             ["tau"],
+            opts,
         )
         terms = cs.Function(
             f"{name}_terms",
@@ -117,6 +120,7 @@ class Derivation:
             [self.x, self.J, self.M, self.T, self.pi, self.C_skew, self.C_sym],
             ["q", "qdot"],
             ["x", "J", "M", "T", "pi", "C_skew", "C_sym"],
+            opts,
         )
         return {"law": law, "law_standard": std, "terms": terms}
 

@@ -89,7 +89,7 @@ def build_rigid_body_model(spec: RobotSpec) -> RigidBodyModel:
     For the kernels path M and g come from world-frame composite inertias over adam's joint tree
     (derive/inertia.py): equal to adam's CRBA and gravity term, cheaper to differentiate. The
     closed-form path (n = 2) keeps adam's, from which its SX simplifies better (planar_elbow's
-    law: 821 SX instructions, 992 from the composite form).
+    law: 708 SX instructions, 835 from the composite form).
     """
     from adam.casadi import KinDynComputations
 
@@ -112,7 +112,7 @@ def build_rigid_body_model(spec: RobotSpec) -> RigidBodyModel:
     if spec.law == "kernels":  # differentiated in the kernels: the composite-inertia form
         dyn = world_dynamics(kd, q, spec.gravity)
         M, g_full = dyn.M, dyn.gravity
-    else:  # the closed form (n = 2) simplifies better from adam's own CRBA (law: 821 vs 992)
+    else:  # the closed form (n = 2) simplifies better from adam's own CRBA (law: 708 vs 835)
         M, g_full = kd.mass_matrix(base, q)[6:, 6:], kd.gravity_term(base, q)[6:]
     frame = spec.task.frame or spec.base_frame
     try:

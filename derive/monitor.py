@@ -35,7 +35,9 @@ from phforce.derive.law import Derivation, split_params
 
 def jacobian_function(d: Derivation) -> cs.Function:
     """``<robot>_jacobian(q) -> (J, x)``: J (n x n, column-major in C) and x = [r; s] (n)."""
-    return cs.Function(f"{d.spec.name}_jacobian", [d.q], [d.J, d.x], ["q"], ["J", "x"])
+    return cs.Function(
+        f"{d.spec.name}_jacobian", [d.q], [d.J, d.x], ["q"], ["J", "x"], {"cse": True}
+    )
 
 
 def energy_function(d: Derivation) -> cs.Function:
@@ -60,6 +62,7 @@ def energy_function(d: Derivation) -> cs.Function:
         [jcl, cs.vertcat(kinetic, potential, integral), y],
         ["q", "qdot", "f", "sigma", "params", "k_hat", "d_hat"],
         ["Jcl", "parts", "y"],
+        {"cse": True},
     )
 
 
