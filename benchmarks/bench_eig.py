@@ -49,9 +49,8 @@ def main(argv: list[str] | None = None) -> int:
         cmd = [
             compiler(), *STRICT_FLAGS, "-O2", f"-DPHF_KERNELS={spec.name}_kernels",
             f"-DPHF_N={spec.n}", "-I", str(runtime_dir() / "include"), "-I", str(gen),
-            str(HERE / "eig_timer.c"), str(gen / f"{spec.name}_laws.c"),
-            str(gen / f"{spec.name}_model.c"), *map(str, runtime_sources()), "-o", str(exe),
-            "-lm",
+            str(HERE / "eig_timer.c"), *map(str, sorted(gen.glob("*.c"))),
+            *map(str, runtime_sources()), "-o", str(exe), "-lm",
         ]  # fmt: skip
         proc = subprocess.run(cmd, capture_output=True, text=True)
         if proc.returncode != 0:

@@ -89,6 +89,20 @@ def _archive(objs: list[Path], out: Path) -> None:
         raise BuildError(f"archiving {out.name} failed:\n{proc.stderr.strip()}")
 
 
+#: what a generated file that instantiates the runtime's dense algebra for its compile-time n
+#: includes (<robot>_model.c and <robot>_step.c of the kernels path): a few kB of source, but
+#: the longest compiles of a build (panda: 9 and 17 s against 8 s for the 300 kB of CasADi
+#: kernels)
+_DENSE_ALGEBRA = b'#include "phforce_kernels_law.h"'
+
+
+def _compile_cost(src: Path) -> tuple[bool, int]:
+    """The sort key of the parallel compiles, the longest first so that they end together: the
+    dense algebra's files, then by size."""
+    data = src.read_bytes()
+    return _DENSE_ALGEBRA not in data, -len(data)
+
+
 def compile_shared(
     gen_dir: Path,
     out: Path,
@@ -126,8 +140,7 @@ def compile_shared(
             [compiler(), *flags, "-c", str(src), "-o", str(obj)]
             for src, obj in zip(units, objs, strict=True)
         ]
-        # the largest first, so that the parallel compiles end together
-        order = sorted(range(len(units)), key=lambda i: -units[i].stat().st_size)
+        order = sorted(range(len(units)), key=lambda i: _compile_cost(units[i]))
         workers = max(1, min(len(jobs), os.cpu_count() or 1))
         with ThreadPoolExecutor(max_workers=workers) as pool:
             procs = list(

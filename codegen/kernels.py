@@ -2,9 +2,15 @@
 
 ``<robot>_laws.c/.h`` hold the CasADi kernels k0, kda and jacobian (derive/general.py);
 ``<robot>_model.c`` holds the ``phf_kernels`` descriptor (runtime/include/phforce_kernels.h) and
-six small wrappers with CasADi's signature around the runtime's general-n laws
+small wrappers with CasADi's signature around the runtime's general-n laws
 (``phf_kernels_law`` and friends), so that the ``phf_model`` descriptor -- and therefore the
 controller, phf_step, phf_law, phf_terms and the ctypes binding -- are the same for both paths.
+``<robot>_step.c`` holds phf_step's first stage (``<robot>_step_factor``: the factorisation
+with the warm-started eigensolver and its cold fallback) with its own copy of the
+``phf_kernels`` descriptor, so that the compiler sees its constants in both files. The dense
+algebra instantiated for the compile-time n, twice over (PHF_CLONES), is most of a build's
+compile time, and the first stage is the largest part of it; in two files it compiles on two
+processes at once (codegen/build.py).
 The descriptors are written with designated initialisers only, their field names from
 phforce/core/records.py (independent of the field order).
 """
@@ -33,12 +39,23 @@ KERNEL_PTRS = 8
 _INLINE_N = {"law": "law_i", "step_factor": "step_factor_i", "step_law": "law_finish_i"}
 
 
+#: the wrappers in <robot>_step.c (the rest are in <robot>_model.c)
+_STEP_STAGES = ("step_factor",)
+
+
+def _signature(name: str, what: str) -> str:
+    return (
+        f"int {name}_{what}(const double **arg, double **res, phf_int *iw,\n    double *w, int mem)"
+    )
+
+
 def _wrapper(name: str, what: str, n: int) -> str:
     inline = _INLINE_N.get(what)
     call = f"phf_kernels_{inline}({n}, " if inline else f"phf_kernels_{what}("
     clones = "PHF_CLONES " if inline else ""  # the dense algebra's wrappers: built twice
+    static = "" if what in _STEP_STAGES else "static "  # called from <robot>_model.c
     return (
-        f"{clones}static int {name}_{what}(const double **arg, double **res, phf_int *iw,\n"
+        f"{clones}{static}int {name}_{what}(const double **arg, double **res, phf_int *iw,\n"
         f"    double *w, int mem) {{\n"
         f"    (void)mem;\n"
         f"    return {call}&{name}_kernels_desc, arg, res, iw, w);\n"
@@ -63,31 +80,25 @@ _UNROLL = (
 )
 
 
-def _model_c(
-    spec: RobotSpec, kd: KernelDerivation, funcs: dict[str, cs.Function], stamp: str
-) -> str:
+def _prologue(name: str) -> str:
+    """The pragmas, PHF_CLONES and includes both files of the dense algebra open with."""
+    return (
+        _UNROLL
+        + base.CLONES_PROLOGUE
+        + '#include "phforce.h"\n#include "phforce_kernels_law.h"\n'
+        + f'#include "{name}_laws.h"\n\n'
+    )
+
+
+def _kernels_c(spec: RobotSpec, kd: KernelDerivation, funcs: dict[str, cs.Function]) -> str:
+    """The joint damping and the ``phf_kernels`` descriptor (static, in both files)."""
     name, n = spec.name, spec.n
-    for f in funcs.values():
-        if f.sz_arg() > KERNEL_PTRS or f.sz_res() > KERNEL_PTRS:
-            raise ValueError(f"{f.name()}: more than {KERNEL_PTRS} argument/result pointers")
     kernel_w = max(funcs[k].sz_w() for k in ("k0", "kda"))
-    sz_arg = max(7, *(f.sz_arg() for f in funcs.values()))
-    sz_res = max(7, *(f.sz_res() for f in funcs.values()))
-    sz_iw = max(f.sz_iw() for f in funcs.values())
-    sz_w = max(kernel_w + KERNELS_WORK, funcs["jacobian"].sz_w(), funcs["tool"].sz_w())
-    params = ", ".join(base._c_double(v) for v in spec.params_vector())
-    n_params = len(spec.params_vector())
     damping = ", ".join(
         base._c_double(spec.damping[i][j]) for j in range(n) for i in range(n)
     )  # column-major
     return (
-        stamp
-        + _UNROLL
-        + base.CLONES_PROLOGUE
-        + '#include "phforce.h"\n#include "phforce_kernels_law.h"\n'
-        + f'#include "{name}_laws.h"\n\n'
-        + f"static const double {name}_default_params[{n_params}] = {{{params}}};\n\n"
-        + "/* joint damping B (column-major) */\n"
+        "/* joint damping B (column-major) */\n"
         + f"static const double {name}_damping[{n * n}] = {{{damping}}};\n\n"
         + c_initializer(
             "phf_kernels",
@@ -105,10 +116,52 @@ def _model_c(
             },
         )
         + "\n"
+    )
+
+
+def _stage_prototypes(name: str) -> str:
+    return "".join(f"{_signature(name, w)};\n" for w in _STEP_STAGES) + "\n"
+
+
+def _step_c(
+    spec: RobotSpec, kd: KernelDerivation, funcs: dict[str, cs.Function], stamp: str
+) -> str:
+    """phf_step's first stage of the robust law for the compile-time n (module docstring)."""
+    name = spec.name
+    return (
+        stamp
+        + _prologue(name)
+        + _stage_prototypes(name)
+        + _kernels_c(spec, kd, funcs)
+        + "".join(_wrapper(name, w, spec.n) for w in _STEP_STAGES).rstrip("\n")
+        + "\n"
+    )
+
+
+def _model_c(
+    spec: RobotSpec, kd: KernelDerivation, funcs: dict[str, cs.Function], stamp: str
+) -> str:
+    name, n = spec.name, spec.n
+    for f in funcs.values():
+        if f.sz_arg() > KERNEL_PTRS or f.sz_res() > KERNEL_PTRS:
+            raise ValueError(f"{f.name()}: more than {KERNEL_PTRS} argument/result pointers")
+    kernel_w = max(funcs[k].sz_w() for k in ("k0", "kda"))
+    sz_arg = max(7, *(f.sz_arg() for f in funcs.values()))
+    sz_res = max(7, *(f.sz_res() for f in funcs.values()))
+    sz_iw = max(f.sz_iw() for f in funcs.values())
+    sz_w = max(kernel_w + KERNELS_WORK, funcs["jacobian"].sz_w(), funcs["tool"].sz_w())
+    params = ", ".join(base._c_double(v) for v in spec.params_vector())
+    n_params = len(spec.params_vector())
+    return (
+        stamp
+        + _prologue(name)
+        + f"static const double {name}_default_params[{n_params}] = {{{params}}};\n\n"
+        + _kernels_c(spec, kd, funcs)
         + "".join(
-            _wrapper(name, w, n)
-            for w in ("law", "law_standard", "terms", "energy", "step_factor", "step_law")
+            _wrapper(name, w, n) for w in ("law", "law_standard", "terms", "energy", "step_law")
         )
+        + f"/* phf_step's first stage: {name}_step.c */\n"
+        + _stage_prototypes(name)
         + base._safety_c(spec)
         + base._estimator_c(spec)
         + c_initializer(
@@ -186,6 +239,7 @@ def emit_kernels(spec: RobotSpec, kd: KernelDerivation, out_dir: Path) -> base.E
     files.update(
         {
             f"{name}_model.c": _model_c(spec, kd, funcs, stamp),
+            f"{name}_step.c": _step_c(spec, kd, funcs, stamp),
             f"{name}_model.h": _model_h(spec, stamp),
         }
     )

@@ -57,17 +57,15 @@ static int jaco2_energy(const double **arg, double **res, phf_int *iw,
     return phf_kernels_energy(&jaco2_kernels_desc, arg, res, iw, w);
 }
 
-PHF_CLONES static int jaco2_step_factor(const double **arg, double **res, phf_int *iw,
-    double *w, int mem) {
-    (void)mem;
-    return phf_kernels_step_factor_i(6, &jaco2_kernels_desc, arg, res, iw, w);
-}
-
 PHF_CLONES static int jaco2_step_law(const double **arg, double **res, phf_int *iw,
     double *w, int mem) {
     (void)mem;
     return phf_kernels_law_finish_i(6, &jaco2_kernels_desc, arg, res, iw, w);
 }
+
+/* phf_step's first stage: jaco2_step.c */
+int jaco2_step_factor(const double **arg, double **res, phf_int *iw,
+    double *w, int mem);
 
 /* [safety]: cond_J_max, force_range (N), sigma_max (N), tau_max (N m), tau_rate_max
  * (N m/s), safe damping D (N m s/rad) */

@@ -57,17 +57,15 @@ static int ur5_surface_energy(const double **arg, double **res, phf_int *iw,
     return phf_kernels_energy(&ur5_surface_kernels_desc, arg, res, iw, w);
 }
 
-PHF_CLONES static int ur5_surface_step_factor(const double **arg, double **res, phf_int *iw,
-    double *w, int mem) {
-    (void)mem;
-    return phf_kernels_step_factor_i(6, &ur5_surface_kernels_desc, arg, res, iw, w);
-}
-
 PHF_CLONES static int ur5_surface_step_law(const double **arg, double **res, phf_int *iw,
     double *w, int mem) {
     (void)mem;
     return phf_kernels_law_finish_i(6, &ur5_surface_kernels_desc, arg, res, iw, w);
 }
+
+/* phf_step's first stage: ur5_surface_step.c */
+int ur5_surface_step_factor(const double **arg, double **res, phf_int *iw,
+    double *w, int mem);
 
 /* [safety]: cond_J_max, force_range (N), sigma_max (N), tau_max (N m), tau_rate_max
  * (N m/s), safe damping D (N m s/rad) */
