@@ -178,16 +178,18 @@ def _trig_symbols(kd: Any, q: cs.SX, c: cs.SX, s: cs.SX) -> None:
     math = kd.rbdalgos.math
     n = q.shape[0]
 
-    def pick(table: cs.SX, fallback: Callable[[object], object]) -> Callable[[object], object]:
+    def pick(table: cs.SX, fallback: Callable[[object], Any]) -> Callable[[object], object]:
         def trig(x: object) -> object:
             a = x.array if isinstance(x, CasadiLike) else x
             if isinstance(a, cs.SX) and a.is_scalar() and a.is_symbolic():
                 for i in range(n):
                     if cs.is_equal(a, q[i]):
                         return CasadiLike(table[i])
+            value = fallback(x)
             if isinstance(a, float | int | cs.DM) or (isinstance(a, cs.SX) and a.is_constant()):
-                return CasadiLike(cs.SX(exact_trig_value(float(cs.DM(fallback(x).array)))))
-            return fallback(x)
+                v = value.array if isinstance(value, CasadiLike) else value  # a constant
+                return CasadiLike(cs.SX(exact_trig_value(float(cs.DM(v)))))
+            return value
 
         return trig
 
