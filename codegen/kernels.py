@@ -44,6 +44,7 @@ _STEP_STAGES = ("step_factor",)
 
 
 def _signature(name: str, what: str) -> str:
+    """A wrapper's C signature (CasADi's), for its definition and the declarations."""
     return (
         f"int {name}_{what}(const double **arg, double **res, phf_int *iw,\n    double *w, int mem)"
     )
@@ -55,8 +56,7 @@ def _wrapper(name: str, what: str, n: int) -> str:
     clones = "PHF_CLONES " if inline else ""  # the dense algebra's wrappers: built twice
     static = "" if what in _STEP_STAGES else "static "  # called from <robot>_model.c
     return (
-        f"{clones}{static}int {name}_{what}(const double **arg, double **res, phf_int *iw,\n"
-        f"    double *w, int mem) {{\n"
+        f"{clones}{static}{_signature(name, what)} {{\n"
         f"    (void)mem;\n"
         f"    return {call}&{name}_kernels_desc, arg, res, iw, w);\n"
         "}\n\n"
