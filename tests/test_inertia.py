@@ -154,3 +154,20 @@ def test_written_out_derivatives_match_ad(robot):
 def test_written_out_derivatives_match_ad_on_a_tree():
     # a non-symmetric GM as well: the gradient is of <GM, M> = <(GM + GM')/2, M>
     _check_derivatives(KinDynComputations(TREE, ["ja", "jb", "jc"], gravity=np.zeros(6)), 3)
+
+
+def test_rounding_residues_of_constant_rotations_are_dropped(monkeypatch):
+    """derive/model.py's TRIG_ZERO: cos(pi/2) = 6.1e-17 of panda's joint origins is exactly 0, so
+    the kernels carry no products of it; the URDF's own values (ur5's pi/2 to 11 digits) stay."""
+    import math
+
+    from phforce.derive import model
+    from phforce.derive.general import derive_kernels
+
+    assert model.exact_trig_value(math.cos(math.pi / 2)) == 0.0
+    assert model.exact_trig_value(math.cos(1.57079632679)) == math.cos(1.57079632679)
+    spec = load_spec("panda")
+    exact = derive_kernels(spec).functions()["k0"].n_instructions()
+    monkeypatch.setattr(model, "TRIG_ZERO", 0.0)
+    rounded = derive_kernels(spec).functions()["k0"].n_instructions()
+    assert exact < rounded

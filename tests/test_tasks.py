@@ -572,3 +572,15 @@ def test_an_authorable_kind_must_define_the_authoring_rules(registry):
     with pytest.raises(PhforceError, match="constrainable"):
         registry.register(Unconstrainable)
     assert not {"half", "second_default", "unconstrainable"} & set(tasks.kinds())
+
+
+def test_rpy_matrix_of_multiples_of_90_degrees_is_exact():
+    # panda's reference_rpy_deg = [180, 0, -45]: sin(pi) is 1.2e-16 in doubles, taken as 0
+    from phforce.tasks import rpy_matrix
+
+    r = np.array(rpy_matrix((math.pi, 0.0, -math.pi / 4)))
+    assert r[2, 1] == 0.0 and r[0, 2] == 0.0 and r[1, 2] == 0.0 and r[2, 0] == 0.0
+    assert r[2, 2] == -1.0
+    # an angle that is not a multiple of 90 degrees keeps its own sines and cosines
+    small = np.array(rpy_matrix((1e-9, 0.0, 0.0)))
+    assert small[2, 1] == math.sin(1e-9)

@@ -34,8 +34,8 @@ Chart = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 def _cos_sin(angle: float) -> tuple[float, float]:
     """cos and sin of ``angle``, a residue below 1e-15 in magnitude set to 0 (cos(pi/2) is
-    6.1e-17 in doubles): a multiple of 90 degrees gives an exact rotation, and the task's
-    kernels no products of it."""
+    6.1e-17 in doubles): a multiple of 90 degrees gives an exact rotation, so the task's
+    kernels carry no products of the residue."""
     c, s = math.cos(angle), math.sin(angle)
     return (0.0 if abs(c) < 1e-15 else c), (0.0 if abs(s) < 1e-15 else s)
 
