@@ -52,3 +52,23 @@ def test_every_exported_symbol_is_prefixed(lib, spec):
     assert f"{spec.name}_model" in syms and "phf_step" in syms
     stray = [s for s in syms if not (s.startswith(spec.name + "_") or s.startswith("phf_"))]
     assert stray == []
+
+
+def test_the_step_factor_is_in_its_own_file_and_compiled_first():
+    """ur5's phf_step first stage: defined (cloned) in ur5_step.c, declared in ur5_model.c; the
+    two files that instantiate the dense algebra go first in the parallel compile."""
+    from phforce.codegen.build import _compile_cost
+
+    gen = generated_dir() / "ur5"
+    step, model = (gen / "ur5_step.c").read_text(), (gen / "ur5_model.c").read_text()
+    signature = (
+        "int ur5_step_factor(const double **arg, double **res, phf_int *iw,\n"
+        "    double *w, int mem)"
+    )
+    assert (
+        f"PHF_CLONES {signature} {{" in step and "static const phf_kernels ur5_kernels_desc" in step
+    )
+    assert f"{signature};" in model and f"{signature} {{" not in model
+    assert ".step_factor = ur5_step_factor," in model
+    units = sorted(gen.glob("*.c"), key=_compile_cost)
+    assert [u.name for u in units] == ["ur5_model.c", "ur5_step.c", "ur5_laws.c"]
