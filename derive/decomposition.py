@@ -18,6 +18,7 @@ from __future__ import annotations
 import casadi as cs
 
 from phforce.derive.law import Derivation, split_params
+from phforce.derive.model import FUNCTION_OPTIONS
 
 
 def torque_terms(d: Derivation) -> cs.SX:
@@ -54,6 +55,6 @@ def torque_functions(d: Derivation) -> dict[str, cs.Function]:
             [torque_terms(d), g],
             ["q", "qdot", "f", "fdot", "sigma", "params"],
             ["terms", "gravity"],
-            {"cse": True},
+            FUNCTION_OPTIONS,
         )
     }

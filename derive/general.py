@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING
 import casadi as cs
 
 from phforce.core.spec import RobotSpec
-from phforce.derive.model import RigidBodyModel, build_rigid_body_model
+from phforce.derive.model import FUNCTION_OPTIONS, RigidBodyModel, build_rigid_body_model
 from phforce.derive.task import task_coordinates, task_jacobian
 
 if TYPE_CHECKING:
@@ -107,7 +107,7 @@ class KernelDerivation:
             scalar = cs.sum1(cs.sum2(gj * self.Jt)) + cs.sum1(cs.sum2(gm * self.Mt))
             gz = cs.gradient(scalar, z)
             grad = gz[:n] - s * gz[n : 2 * n] + c * gz[2 * n :]
-        opts = {"cse": True}
+        opts = FUNCTION_OPTIONS
         d = cs.densify  # the runtime reads dense column-major outputs (no structural zeros)
         k0 = cs.Function(
             f"{name}_k0",

@@ -15,7 +15,7 @@ import casadi as cs
 
 from phforce.core.errors import PhforceError
 from phforce.core.spec import RobotSpec
-from phforce.derive.model import RigidBodyModel, build_rigid_body_model
+from phforce.derive.model import FUNCTION_OPTIONS, RigidBodyModel, build_rigid_body_model
 from phforce.derive.task import task_coordinates
 
 #: Names of the entries of the runtime parameter vector, in order (then f*, then s*).
@@ -97,7 +97,7 @@ class Derivation:
         """
         name = self.spec.name
         ins = [self.q, self.qdot, self.f, self.fdot, self.sigma, self.params]
-        opts = {"cse": True}  # identical subexpressions (sin q_1 from two branches) computed once
+        opts = FUNCTION_OPTIONS
         law = cs.Function(
             f"{name}_law",
             ins,

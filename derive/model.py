@@ -19,6 +19,11 @@ import numpy as np
 from phforce.core.errors import ModelMismatchError, SpecError
 from phforce.core.spec import RobotSpec
 from phforce.derive.inertia import WorldDynamics, joint_axis, world_dynamics
+from phforce.tasks.base import exact_trig_value
+
+#: The options of every CasADi function derive/ builds for emission: identical subexpressions
+#: (sin q_1 reached from two branches, say) computed once.
+FUNCTION_OPTIONS = {"cse": True}
 
 
 @dataclass
@@ -153,24 +158,12 @@ def build_rigid_body_model(spec: RobotSpec) -> RigidBodyModel:
     )
 
 
-#: A sine or cosine of a constant angle (a URDF origin's rpy) closer to 0 than this is taken as
-#: exactly 0: cos(pi/2) in doubles is 6.1e-17, sin(pi) 1.2e-16, and such residues of the
-#: rounding of pi/2 would otherwise survive as nonzero constants through every product of the
-#: kinematic chain (the counts: docs/design-general-n.md, "Exact rotations"). An angle given to
-#: fewer digits keeps its own sine and cosine (ur5's 1.57079632679: cos = 4.9e-12).
-TRIG_ZERO = 1e-15
-
-
-def exact_trig_value(v: float) -> float:
-    """``v`` (a sine or cosine) with a residue below TRIG_ZERO in magnitude set to 0."""
-    return 0.0 if abs(v) < TRIG_ZERO else v
-
-
 def _trig_symbols(kd: Any, q: cs.SX, c: cs.SX, s: cs.SX) -> None:
     """Make adam's CasADi math return c[i], s[i] for cos(q[i]), sin(q[i]) (this instance only).
 
     A constant argument (a joint origin's roll, pitch or yaw) gets its sine or cosine with the
-    rounding residue of pi/2 removed (:func:`exact_trig_value`); any other argument (an
+    rounding residue of pi/2 removed (phforce/tasks/base.py, ``exact_trig_value``, as for the
+    pose task's reference orientation); any other argument (an
     expression) goes to CasADi's cos and sin as before.
     """
     from adam.casadi.casadi_like import CasadiLike

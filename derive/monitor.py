@@ -31,12 +31,13 @@ from __future__ import annotations
 import casadi as cs
 
 from phforce.derive.law import Derivation, split_params
+from phforce.derive.model import FUNCTION_OPTIONS
 
 
 def jacobian_function(d: Derivation) -> cs.Function:
     """``<robot>_jacobian(q) -> (J, x)``: J (n x n, column-major in C) and x = [r; s] (n)."""
     return cs.Function(
-        f"{d.spec.name}_jacobian", [d.q], [d.J, d.x], ["q"], ["J", "x"], {"cse": True}
+        f"{d.spec.name}_jacobian", [d.q], [d.J, d.x], ["q"], ["J", "x"], FUNCTION_OPTIONS
     )
 
 
@@ -62,7 +63,7 @@ def energy_function(d: Derivation) -> cs.Function:
         [jcl, cs.vertcat(kinetic, potential, integral), y],
         ["q", "qdot", "f", "sigma", "params", "k_hat", "d_hat"],
         ["Jcl", "parts", "y"],
-        {"cse": True},
+        FUNCTION_OPTIONS,
     )
 
 

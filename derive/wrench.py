@@ -20,7 +20,7 @@ from __future__ import annotations
 import casadi as cs
 
 from phforce.core.spec import RobotSpec
-from phforce.derive.model import RigidBodyModel
+from phforce.derive.model import FUNCTION_OPTIONS, RigidBodyModel
 
 
 def tool_function(spec: RobotSpec, rb: RigidBodyModel) -> cs.Function:
@@ -37,5 +37,5 @@ def tool_function(spec: RobotSpec, rb: RigidBodyModel) -> cs.Function:
         [d(rb.tool), d(rb.rotation), d(jg), d(g_tool)],
         ["q"],
         ["p", "R", "Jg", "g_tool"],
-        {"cse": True},
+        FUNCTION_OPTIONS,
     )

@@ -157,17 +157,18 @@ def test_written_out_derivatives_match_ad_on_a_tree():
 
 
 def test_rounding_residues_of_constant_rotations_are_dropped(monkeypatch):
-    """derive/model.py's TRIG_ZERO: cos(pi/2) = 6.1e-17 of panda's joint origins is exactly 0, so
-    the kernels carry no products of it; the URDF's own values (ur5's pi/2 to 11 digits) stay."""
+    """TRIG_ZERO (phforce/tasks/base.py, read by derive/model.py for adam's joint origins):
+    cos(pi/2) = 6.1e-17 of panda's joint origins is exactly 0, so the kernels carry no products
+    of it; the URDF's own values (ur5's pi/2 to 11 digits) stay."""
     import math
 
-    from phforce.derive import model
     from phforce.derive.general import derive_kernels
+    from phforce.tasks import base
 
-    assert model.exact_trig_value(math.cos(math.pi / 2)) == 0.0
-    assert model.exact_trig_value(math.cos(1.57079632679)) == math.cos(1.57079632679)
+    assert base.exact_trig_value(math.cos(math.pi / 2)) == 0.0
+    assert base.exact_trig_value(math.cos(1.57079632679)) == math.cos(1.57079632679)
     spec = load_spec("panda")
     exact = derive_kernels(spec).functions()["k0"].n_instructions()
-    monkeypatch.setattr(model, "TRIG_ZERO", 0.0)
+    monkeypatch.setattr(base, "TRIG_ZERO", 0.0)
     rounded = derive_kernels(spec).functions()["k0"].n_instructions()
     assert exact < rounded

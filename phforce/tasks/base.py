@@ -32,12 +32,24 @@ ROTATION_VECTOR = {"rx": 0, "ry": 1, "rz": 2}
 Chart = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
+#: A sine or cosine of a constant angle (an rpy angle of the spec or of a URDF origin) closer to
+#: 0 than this is taken as exactly 0: cos(pi/2) in doubles is 6.1e-17, sin(pi) 1.2e-16, and such
+#: residues of the rounding of pi/2 would otherwise survive as nonzero constants through every
+#: product of the kinematic chain (the counts: docs/design-general-n.md, "Exact rotations"). An
+#: angle given to fewer digits keeps its own sine and cosine (ur5's 1.57079632679: cos = 4.9e-12).
+TRIG_ZERO = 1e-15
+
+
+def exact_trig_value(v: float) -> float:
+    """``v`` (a sine or cosine of a constant angle) with a residue below TRIG_ZERO in magnitude
+    set to 0."""
+    return 0.0 if abs(v) < TRIG_ZERO else v
+
+
 def _cos_sin(angle: float) -> tuple[float, float]:
-    """cos and sin of ``angle``, a residue below 1e-15 in magnitude set to 0 (cos(pi/2) is
-    6.1e-17 in doubles): a multiple of 90 degrees gives an exact rotation, so the task's
-    kernels carry no products of the residue."""
-    c, s = math.cos(angle), math.sin(angle)
-    return (0.0 if abs(c) < 1e-15 else c), (0.0 if abs(s) < 1e-15 else s)
+    """cos and sin of ``angle`` through :func:`exact_trig_value`: a multiple of 90 degrees gives
+    an exact rotation, so the task's kernels carry no products of the residue."""
+    return exact_trig_value(math.cos(angle)), exact_trig_value(math.sin(angle))
 
 
 def rpy_matrix(rpy: tuple[float, ...]) -> tuple[tuple[float, ...], ...]:
