@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 import phforce
-from phforce.codegen.build import STRICT_FLAGS, compiler, runtime_sources
+from phforce.codegen.build import STRICT_FLAGS, compiler, generated_sources, runtime_sources
 from phforce.core.paths import generated_dir, runtime_dir
 
 HERE = Path(__file__).resolve().parent
@@ -49,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
         cmd = [
             compiler(), *STRICT_FLAGS, "-O2", f"-DPHF_KERNELS={spec.name}_kernels",
             f"-DPHF_N={spec.n}", "-I", str(runtime_dir() / "include"), "-I", str(gen),
-            str(HERE / "eig_timer.c"), *map(str, sorted(gen.glob("*.c"))),
+            str(HERE / "eig_timer.c"), *map(str, generated_sources(gen)),
             *map(str, runtime_sources()), "-o", str(exe), "-lm",
         ]  # fmt: skip
         proc = subprocess.run(cmd, capture_output=True, text=True)

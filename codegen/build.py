@@ -91,8 +91,7 @@ def _archive(objs: list[Path], out: Path) -> None:
 
 #: what a generated file that instantiates the runtime's dense algebra for its compile-time n
 #: includes (<robot>_model.c and <robot>_step.c of the kernels path): a few kB of source, but
-#: the longest compiles of a build (panda's, each file alone: 11 s and 18 s, against 9 s for
-#: the 300 kB of CasADi kernels)
+#: the longest compiles of a build (measured: docs/design-general-n.md)
 _DENSE_ALGEBRA = b'#include "phforce_kernels_law.h"'
 
 

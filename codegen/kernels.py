@@ -80,6 +80,11 @@ _UNROLL = (
 )
 
 
+def _kernel_work(funcs: dict[str, cs.Function]) -> int:
+    """Doubles of work k0 and kda need (the ``phf_kernels`` descriptor's ``sz_w``)."""
+    return max(funcs[k].sz_w() for k in ("k0", "kda"))
+
+
 def _prologue(name: str) -> str:
     """The pragmas, PHF_CLONES and includes both files of the dense algebra open with."""
     return (
@@ -93,7 +98,7 @@ def _prologue(name: str) -> str:
 def _kernels_c(spec: RobotSpec, kd: KernelDerivation, funcs: dict[str, cs.Function]) -> str:
     """The joint damping and the ``phf_kernels`` descriptor (static, in both files)."""
     name, n = spec.name, spec.n
-    kernel_w = max(funcs[k].sz_w() for k in ("k0", "kda"))
+    kernel_w = _kernel_work(funcs)
     damping = ", ".join(
         base._c_double(spec.damping[i][j]) for j in range(n) for i in range(n)
     )  # column-major
@@ -145,7 +150,7 @@ def _model_c(
     for f in funcs.values():
         if f.sz_arg() > KERNEL_PTRS or f.sz_res() > KERNEL_PTRS:
             raise ValueError(f"{f.name()}: more than {KERNEL_PTRS} argument/result pointers")
-    kernel_w = max(funcs[k].sz_w() for k in ("k0", "kda"))
+    kernel_w = _kernel_work(funcs)
     sz_arg = max(7, *(f.sz_arg() for f in funcs.values()))
     sz_res = max(7, *(f.sz_res() for f in funcs.values()))
     sz_iw = max(f.sz_iw() for f in funcs.values())
